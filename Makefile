@@ -1,0 +1,25 @@
+# dualgrasp: `make demo` runs the simulated demo, `make test` runs every test.
+# Both install what is missing (Debian packages) and build the catkin workspace in .ws/ first.
+SHELL := /bin/bash
+export PATH := /usr/bin:/bin:/usr/sbin:/sbin:$(PATH)
+
+.PHONY: all setup build demo test lint clean
+
+all: test
+
+setup:
+	@bash tools/setup.sh
+
+build: setup
+
+demo: setup
+	@bash tools/demo.sh
+
+test: setup
+	@bash tools/run_tests.sh
+
+lint: setup
+	@source tools/env.sh && catkin_lint -W2 --strict . baxter_core_msgs --ignore missing_depend
+
+clean:
+	rm -rf .ws

@@ -1,0 +1,32 @@
+cmake_minimum_required(VERSION 3.0.2)
+project(baxter_core_msgs)
+
+find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs sensor_msgs)
+
+add_message_files(DIRECTORY msg FILES
+  AssemblyState.msg
+  CameraControl.msg
+  CameraSettings.msg
+  CollisionAvoidanceState.msg
+  CollisionDetectionState.msg
+  DigitalIOState.msg
+  DigitalOutputCommand.msg
+  EndEffectorCommand.msg
+  EndEffectorProperties.msg
+  EndEffectorState.msg
+  EndpointState.msg
+  HeadPanCommand.msg
+  HeadState.msg
+  JointCommand.msg
+  NavigatorState.msg
+  SEAJointState.msg
+)
+add_service_files(DIRECTORY srv FILES
+  CloseCamera.srv
+  ListCameras.srv
+  OpenCamera.srv
+  SolvePositionIK.srv
+)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs)
+
+catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs)

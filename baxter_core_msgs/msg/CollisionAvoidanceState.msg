@@ -1,0 +1,3 @@
+std_msgs/Header header
+bool other_arm
+string[] collision_object

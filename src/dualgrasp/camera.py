@@ -1,0 +1,202 @@
+"""Pinhole + plumb_bob camera model, the one every part of dualgrasp shares.
+
+Frames and units: the camera optical frame has x right, y down, z forward (REP-103 ``_optical``
+convention) in metres. Pixel coordinates (u, v) are in pixels with u right, v down and the origin
+at the centre of the top-left pixel, as OpenCV and sensor_msgs/CameraInfo use them.
+
+The model is built from the fields of a sensor_msgs/CameraInfo (``K``, ``D``, width, height) but
+does not import ROS: nodes pass plain sequences (see :meth:`CameraModel.from_camera_info`).
+Undistortion and projection are OpenCV's (``cv2.undistortPoints``, ``cv2.projectPoints``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from dualgrasp.validation import as_points2d, as_points3d, check_finite_array
+
+__all__ = ["CameraModel", "BAXTER_LEFT_HAND_1280x800"]
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Intrinsics of one camera at one resolution.
+
+    Attributes:
+        K: (3, 3) camera matrix [px]: fx, fy focal lengths, cx, cy principal point.
+        D: (5,) plumb_bob distortion k1, k2, p1, p2, k3 (dimensionless); zeros for none.
+        width, height: image size [px].
+    """
+
+    K: np.ndarray
+    D: np.ndarray = field(default_factory=lambda: np.zeros(5))
+    width: int = 1280
+    height: int = 800
+
+    def __post_init__(self):
+        K = check_finite_array(self.K, "K", shape=(3, 3))
+        D = check_finite_array(self.D, "D").reshape(-1)
+        if D.size not in (0, 4, 5, 8, 12, 14):
+            raise ValueError(f"D must have 0, 4, 5, 8, 12 or 14 coefficients, got {D.size}")
+        if D.size == 0:
+            D = np.zeros(5)
+        if K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise ValueError(
+                f"camera is uncalibrated: fx={K[0, 0]}, fy={K[1, 1]} must be > 0 "
+                "(a camera_info with K all zero?)"
+            )
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
+        object.__setattr__(self, "K", K.copy())
+        object.__setattr__(self, "D", D.copy())
+        object.__setattr__(self, "width", int(self.width))
+        object.__setattr__(self, "height", int(self.height))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_camera_info(cls, K: Sequence[float], D: Sequence[float], width: int, height: int):
+        """Build from CameraInfo fields: ``K`` (9 values, row-major), ``D``, ``width``, ``height``.
+
+        Raises:
+            ValueError: K is not 9 finite numbers, fx or fy is not positive (an uncalibrated
+                camera publishes K = 0), or the size is not positive.
+        """
+        K = np.asarray(K, dtype=float)
+        if K.size != 9:
+            raise ValueError(f"K must have 9 values, got {K.size}")
+        return cls(K=K.reshape(3, 3), D=np.asarray(D, dtype=float), width=width, height=height)
+
+    @classmethod
+    def from_intrinsics(cls, fx, fy, cx, cy, D=None, width=1280, height=800):
+        """Build from focal lengths and principal point [px] and optional plumb_bob D."""
+        K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=float)
+        return cls(K=K, D=np.zeros(5) if D is None else np.asarray(D, float), width=width, height=height)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def fx(self) -> float:
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.K[1, 1])
+
+    @property
+    def cx(self) -> float:
+        return float(self.K[0, 2])
+
+    @property
+    def cy(self) -> float:
+        return float(self.K[1, 2])
+
+    @property
+    def has_distortion(self) -> bool:
+        return bool(np.any(self.D != 0.0))
+
+    def without_distortion(self) -> "CameraModel":
+        """The same camera with D = 0 (the ideal pinhole camera of the undistorted image)."""
+        return CameraModel(K=self.K, D=np.zeros(5), width=self.width, height=self.height)
+
+    def scaled(self, width: int, height: int) -> "CameraModel":
+        """The camera binned/scaled to another resolution (focal and centre scale with size)."""
+        sx, sy = width / self.width, height / self.height
+        K = self.K.copy()
+        K[0, 0] *= sx
+        K[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+        K[1, 1] *= sy
+        K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+        return CameraModel(K=K, D=self.D, width=width, height=height)
+
+    def to_camera_info_fields(self) -> dict:
+        """CameraInfo fields for this model: K, D, R, P (P = [K | 0]), width, height."""
+        P = np.hstack([self.K, np.zeros((3, 1))])
+        return {
+            "width": self.width,
+            "height": self.height,
+            "distortion_model": "plumb_bob",
+            "D": [float(x) for x in self.D],
+            "K": [float(x) for x in self.K.reshape(-1)],
+            "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            "P": [float(x) for x in P.reshape(-1)],
+        }
+
+    # ------------------------------------------------------------------ point maps
+    def undistort_pixels(self, uv) -> np.ndarray:
+        """Map raw (distorted) pixels to the ideal pinhole image of the same K.
+
+        Args:
+            uv: (N, 2) raw pixel coordinates [px].
+        Returns:
+            (N, 2) undistorted pixel coordinates [px] (identical when D = 0).
+        """
+        uv = as_points2d(uv, "uv")
+        if not self.has_distortion or len(uv) == 0:
+            return uv.copy()
+        out = cv2.undistortPointsIter(
+            uv.reshape(-1, 1, 2), self.K, self.D, None, self.K,
+            (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10),
+        )
+        return out.reshape(-1, 2)
+
+    def distort_pixels(self, uv_ideal) -> np.ndarray:
+        """Map ideal pinhole pixels (same K) to raw distorted pixels (inverse of undistort)."""
+        uv_ideal = as_points2d(uv_ideal, "uv_ideal")
+        if not self.has_distortion or len(uv_ideal) == 0:
+            return uv_ideal.copy()
+        rays = self.pixels_to_rays(uv_ideal, undistort=False)
+        return self.project(rays)
+
+    def pixels_to_rays(self, uv, undistort: bool = True) -> np.ndarray:
+        """Normalised rays (x/z, y/z, 1) in the camera optical frame for pixels.
+
+        Args:
+            uv: (N, 2) pixels [px]; raw pixels when ``undistort`` is True, ideal ones otherwise.
+        Returns:
+            (N, 3) rays with z = 1.
+        """
+        uv = as_points2d(uv, "uv")
+        ideal = self.undistort_pixels(uv) if undistort else uv
+        x = (ideal[:, 0] - self.cx) / self.fx
+        y = (ideal[:, 1] - self.cy) / self.fy
+        return np.column_stack([x, y, np.ones_like(x)])
+
+    def project(self, points_cam) -> np.ndarray:
+        """Project 3-D points in the camera optical frame [m] to raw (distorted) pixels [px].
+
+        Raises:
+            ValueError: a point is not in front of the camera (z <= 0).
+        """
+        P = as_points3d(points_cam, "points_cam")
+        if len(P) == 0:
+            return np.zeros((0, 2))
+        if np.any(P[:, 2] <= 0):
+            raise ValueError("cannot project points at or behind the camera (z <= 0)")
+        uv, _ = cv2.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, self.D)
+        return uv.reshape(-1, 2)
+
+    def in_image(self, uv, margin: float = 0.0) -> np.ndarray:
+        """Boolean mask of pixels inside the image by at least ``margin`` pixels."""
+        uv = as_points2d(uv, "uv")
+        return (
+            (uv[:, 0] >= -0.5 + margin) & (uv[:, 0] <= self.width - 0.5 - margin)
+            & (uv[:, 1] >= -0.5 + margin) & (uv[:, 1] <= self.height - 0.5 - margin)
+        )
+
+
+#: Baxter's left hand camera at the full 1280x800 sensor. K and D are the per-unit 640x400
+#: calibration found for one robot (baxter-sdk-facts.md section 4), whose K is already in
+#: full-sensor pixels (its P is K shifted by the 320/200 window). Real robots differ: read
+#: camera_info at run time. Used as the simulated camera's *true* calibration.
+BAXTER_LEFT_HAND_1280x800 = CameraModel.from_intrinsics(
+    fx=403.1498765559809,
+    fy=403.9409358133219,
+    cx=651.3100088479307,
+    cy=405.82095914289783,
+    D=[0.02909140543965944, -0.08374659479659467, -0.0010871751762388689,
+       0.002550696113092468, 0.03253240050176302],
+    width=1280,
+    height=800,
+)

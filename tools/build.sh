@@ -1,0 +1,33 @@
+#!/bin/bash
+# Build the catkin workspace in .ws/ with dualgrasp (and, when the Baxter SDK's
+# baxter_core_msgs is not installed, the stand-in) linked into it.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
+cd "$DUALGRASP_ROOT"
+mkdir -p "$DUALGRASP_WS/src" "$ROS_HOME"
+
+link() {  # link NAME TARGET: a symlink in the workspace's src/
+  local dst="$DUALGRASP_WS/src/$1"
+  [ "$(readlink "$dst" 2>/dev/null)" = "$2" ] || ln -sfn "$2" "$dst"
+}
+link dualgrasp "$DUALGRASP_ROOT"
+
+# The real baxter_core_msgs wins where it is installed (a Baxter workstation).
+if (unset ROS_PACKAGE_PATH; source /opt/ros/*/setup.bash 2>/dev/null; rospack find baxter_core_msgs) >/dev/null 2>&1 \
+   || [ -n "${DUALGRASP_REAL_BAXTER_MSGS:-}" ]; then
+  echo "[build] using the installed baxter_core_msgs"
+  rm -f "$DUALGRASP_WS/src/baxter_core_msgs"
+else
+  link baxter_core_msgs "$DUALGRASP_ROOT/baxter_core_msgs"
+fi
+
+cd "$DUALGRASP_WS"
+# Reconfigure only when a package's build description changed; otherwise a plain make.
+if [ ! -f build/Makefile ]; then
+  catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=ON >"$ROS_HOME/build.log" 2>&1 \
+    || { tail -40 "$ROS_HOME/build.log"; echo "[build] catkin_make failed (log: $ROS_HOME/build.log)"; exit 1; }
+else
+  catkin_make >"$ROS_HOME/build.log" 2>&1 \
+    || { tail -40 "$ROS_HOME/build.log"; echo "[build] catkin_make failed (log: $ROS_HOME/build.log)"; exit 1; }
+fi
+echo "[build] workspace ready: $DUALGRASP_WS (source devel/setup.bash)"
