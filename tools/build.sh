@@ -5,6 +5,9 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DUALGRASP_ROOT"
 mkdir -p "$DUALGRASP_WS/src" "$ROS_HOME"
+# One build at a time in this workspace (several shells may run tests at once).
+exec 9>"$DUALGRASP_WS/.build.lock"
+flock 9
 
 link() {  # link NAME TARGET: a symlink in the workspace's src/
   local dst="$DUALGRASP_WS/src/$1"
