@@ -46,7 +46,7 @@ if(DUALGRASP_SCRIPTS)
   )
 endif()
 
-install(DIRECTORY launch config urdf
+install(DIRECTORY launch config urdf data
   DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}
 )
 

@@ -13,7 +13,18 @@ link() {  # link NAME TARGET: a symlink in the workspace's src/
   local dst="$DUALGRASP_WS/src/$1"
   [ "$(readlink "$dst" 2>/dev/null)" = "$2" ] || ln -sfn "$2" "$dst"
 }
-link dualgrasp "$DUALGRASP_ROOT"
+# The package folder in the workspace is a folder of links to the repository's entries, not a
+# link to the repository itself: the workspace lives inside the repository, and a link to the
+# root would make a loop (rosrun's `find -L` would report it).
+pkg="$DUALGRASP_WS/src/dualgrasp"
+[ -L "$pkg" ] && rm -f "$pkg"
+mkdir -p "$pkg"
+for entry in "$DUALGRASP_ROOT"/* "$DUALGRASP_ROOT"/.ci; do
+  name="$(basename "$entry")"
+  case "$name" in baxter_core_msgs|.ws|.venv|.git) continue;; esac
+  [ -e "$entry" ] && { [ "$(readlink "$pkg/$name" 2>/dev/null)" = "$entry" ] || ln -sfn "$entry" "$pkg/$name"; }
+done
+for stale in "$pkg"/*; do [ -L "$stale" ] && [ ! -e "$stale" ] && rm -f "$stale"; done
 
 # The real baxter_core_msgs wins where it is installed (a Baxter workstation).
 if (unset ROS_PACKAGE_PATH; source /opt/ros/*/setup.bash 2>/dev/null; rospack find baxter_core_msgs) >/dev/null 2>&1 \

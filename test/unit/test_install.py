@@ -44,7 +44,7 @@ def test_every_script_is_installed_executable(install_space):
 @pytest.mark.slow
 def test_launch_config_urdf_installed(install_space):
     share = install_space / "share" / "dualgrasp"
-    for folder in ("launch", "config", "urdf"):
+    for folder in ("launch", "config", "urdf", "data"):
         for src in (REPO / folder).rglob("*"):
             if src.is_file():
                 rel = src.relative_to(REPO)

@@ -1,0 +1,23 @@
+# Depth model of paper Eq. 2: d = p1*S^3 + p2*S^2 + p3*S + p4 (S = Eq. 1 sample mean of the
+# markers' camera-optical Z, d = depth [m]). Loaded by dualgrasp.depth.DepthModel.load.
+#
+# THIS IS THE SHIPPED PLACEHOLDER: the identity map d = S over the paper's 0.30-0.70 m working
+# range, UNCALIBRATED (calibrated: false). Run `rosrun dualgrasp calibrate_depth` on your robot and
+# camera/marker set to replace it; the localizer warns while it is in use.
+# Outside valid_range +- margin the model refuses to produce a depth (a cubic outside its data
+# is dangerous).
+model: 'dualgrasp depth model (paper Eq. 2): d = p1*S^3 + p2*S^2 + p3*S + p4, S and d in m'
+calibrated: false
+order: 0              # 0: identity + offset (here offset 0), 1-3: polynomial degree (3 = the paper's cubic)
+p1: 0.0
+p2: 0.0
+p3: 1.0
+p4: 0.0
+valid_range: [0.28, 0.72]   # [min, max] sample means covered by calibration [m]
+margin: 0.02                # accepted distance outside valid_range [m]
+residual_rms: null          # calibration residual RMS [m] (none: not calibrated)
+n_depths: 0
+residuals: []
+cv_rms: {}
+created: ''
+note: 'identity placeholder: UNCALIBRATED, run calibrate_depth'

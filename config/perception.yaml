@@ -1,0 +1,32 @@
+# Localizer parameters (paper sections 3.1-3.3), loaded as private ~params by the launch files.
+# Units: metres, seconds, pixels.
+
+# paper: Eq. 1 mean, Eq. 2 cubic, raw centre pixels (no undistortion), Eq. 8-10 image yaw.
+# improved: robust sample, Eq. 2 order by leave-one-depth-out CV, undistorted centres,
+#           per-marker depths fused on the table plane, full-circle yaw on the plane.
+mode: improved
+
+depth:
+  n_frames: 20               # Eq. 1 threshold n: valid frames per depth sample (paper: 20)
+  robust_method: sigma_clip  # mean (paper) | median | sigma_clip (improved mode only)
+  clip_sigma: 3.0            # sigma_clip threshold [std]
+  model_file: ''             # '' -> $(find dualgrasp)/config/depth_model.yaml
+  fit_order: cv              # calibrate_depth: 3 (paper) or cv (improved)
+  min_calibration_depths: 5  # a fit with fewer distinct depths is refused
+  acquire_timeout_s: 10.0    # give up (and warn) if n valid frames do not arrive in time
+  max_empty_frames: 30       # consecutive frames without markers before warning (paper Fig. 2)
+
+geometry:
+  plane_method: median       # robust centre of the markers' base z for the table plane (improved)
+  yaw_method: plane_corners  # improved: plane_corners | pnp_axis ; paper mode always uses Eq. 8-10
+
+targets:
+  assign_by: base_y          # base_y (left arm gets larger base y) | pixel (paper: right arm smaller u)
+  width_tolerance: 0.02      # |measured - configured| object width allowed [m]
+  default_width: 0.0         # expected width for ascending-id pairing [m]; 0 = no width check
+
+selection:
+  k: 3                       # Eq. 11: consecutive frames the hand must stay on one object
+  max_age_s: 0.5             # hand detections older than this are ignored [s]
+  box_margin_px: 30.0        # grow Eq. 11's box by this on every side (0 = paper) [px]
+  latch: true                # keep the selection until the next grasp
