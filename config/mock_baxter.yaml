@@ -1,0 +1,40 @@
+# Parameters of mock_baxter_node (private ~params), loaded by launch/mock_baxter.launch.
+# Units: s, Hz, rad, m, percent of gripper stroke. Topic names are Baxter's and resolve in the
+# node's namespace (root by default), e.g. robot/joint_states -> /robot/joint_states.
+
+rate_hz: 100.0               # joint_states, endpoint_state and simulation step rate (real robot: 100 Hz)
+robot_state_rate_hz: 10.0    # /robot/state (AssemblyState)
+gripper_state_rate_hz: 10.0  # /robot/end_effector/<side>_gripper/state (also sent at once on any change)
+
+start_enabled: true          # the real robot boots disabled; the simulation starts enabled
+start_calibrated: false      # grippers must be calibrated before position commands (as the real one)
+speed_ratio: 0.3             # initial /robot/limb/<side>/set_speed_ratio (SDK default)
+command_timeout_s: 0.2       # initial /robot/limb/<side>/joint_command_timeout (SDK default)
+initial_positions:           # rad, SDK order s0 s1 e0 e1 w0 w1 w2 (neutral pose of baxter_interface)
+  left:  [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]
+  right: [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]
+
+gripper_speed_pct_per_s: 100.0   # finger speed: full stroke in 1 s
+gripper_calibration_s: 1.5       # the real calibration takes ~1-2 s
+gripper_min_gap_m: 0.0           # distance between finger pads when closed (position 0)
+gripper_max_gap_m: 0.041666      # ... when open (position 100): 2 x 0.020833 m finger travel
+left_gripper_id: 65538           # hardware ids reported in state/properties (commands carry them)
+right_gripper_id: 131073
+# Object between the fingers (m; 0 = none). Initial values; the simulated world updates them on
+# the topics ~left_gripper_object_width / ~right_gripper_object_width (std_msgs/Float64).
+left_gripper_object_width: 0.0
+right_gripper_object_width: 0.0
+
+ik_max_restarts: 30          # IK service: random restarts per seed (kinematics.RobotModel.ik)
+ik_timeout_s: 0.1            # IK service: wall-time budget per seed attempt
+
+# ---- fault injection (all off by default; decisions are seeded by ~seed) ----
+seed: 0
+ik_failure_probability: 0.0      # each IK pose fails with this probability (0..1)
+ik_fail_poses: []                # boxes in base where IK fails: [{min: [x,y,z], max: [x,y,z], side: left|right|both}]
+joint_state_drop_probability: 0.0  # each /robot/joint_states message is dropped with this probability
+joint_state_delay_s: 0.0         # joint states are published this late (stamp = time of measurement)
+joint_states_stop_after_s: -1.0  # stop publishing joint states this long after start (< 0: never)
+ignore_commands_arm: ''          # '', left, right or both: that arm ignores joint commands
+gripper_miss: ''                 # '', left, right or both: grips pass through objects and report missed
+estop_at_s: -1.0                 # press the simulated e-stop this long after start (< 0: never)

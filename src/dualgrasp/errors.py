@@ -1,0 +1,71 @@
+"""Exception hierarchy of dualgrasp (pure: no rospy).
+
+Every error the robot-facing code raises on purpose derives from :class:`DualgraspError`, so a
+controller can catch one base class and still tell the causes apart:
+
+- :class:`WaitTimeout` (also a builtin ``TimeoutError``): a condition was not met in time
+  (first message on a topic, joints reaching a target, gripper motion, a service).
+- :class:`Shutdown`: ROS shut down while waiting.
+- :class:`NotEnabled`: the robot is disabled or e-stopped, so commands are being ignored.
+- :class:`Unreachable`: the IK service found no joint solution for a pose.
+- :class:`RobotFault`: the robot reports or shows a fault (joint states stopped, a gripper that
+  refuses, a reset refused).
+- :class:`NotCalibrated`: a gripper position command before calibration (a :class:`RobotFault`).
+- :class:`Aborted`: a streamed trajectory was stopped by ``abort()``; carries ``start`` and
+  ``end`` (rospy.Time or None) of what was actually sent.
+
+Bad arguments still raise ``ValueError`` (see :mod:`dualgrasp.validation`).
+"""
+
+__all__ = [
+    "DualgraspError",
+    "WaitTimeout",
+    "Shutdown",
+    "NotEnabled",
+    "Unreachable",
+    "RobotFault",
+    "NotCalibrated",
+    "Aborted",
+]
+
+
+class DualgraspError(Exception):
+    """Base class of every dualgrasp error; ``str(err)`` is a complete human-readable message."""
+
+
+class WaitTimeout(DualgraspError, TimeoutError):
+    """A wait ran out of time; the message names what was awaited and for how long."""
+
+
+class Shutdown(DualgraspError):
+    """ROS (or the caller's shutdown check) stopped a wait before its condition held."""
+
+
+class NotEnabled(DualgraspError):
+    """The robot is disabled or stopped (e-stop), so it ignores motion commands."""
+
+
+class Unreachable(DualgraspError):
+    """No valid inverse-kinematics solution for the requested pose."""
+
+
+class RobotFault(DualgraspError):
+    """The robot shows a fault: stale joint states, refused reset, a gripper error."""
+
+
+class NotCalibrated(RobotFault):
+    """A gripper position command was refused because the gripper is not calibrated."""
+
+
+class Aborted(DualgraspError):
+    """A running motion was aborted on request.
+
+    Attributes:
+        start: time of the first command actually sent (rospy.Time) or None if none was sent.
+        end: time of the last command sent, or None.
+    """
+
+    def __init__(self, message, start=None, end=None):
+        super().__init__(message)
+        self.start = start
+        self.end = end
