@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 export PATH := /usr/bin:/bin:/usr/sbin:/sbin:$(PATH)
 
-.PHONY: all setup build demo test lint clean
+.PHONY: all setup setup-hands build demo test lint clean
 
 all: test
 
@@ -11,6 +11,10 @@ setup:
 	@bash tools/setup.sh
 
 build: setup
+
+# The optional hand detector (mediapipe 0.10.21 in .venv; `make setup` runs it too).
+setup-hands:
+	@bash tools/setup-venv.sh
 
 demo: setup
 	@bash tools/demo.sh

@@ -21,4 +21,7 @@ else
   echo "[setup] Debian packages: all present"
 fi
 
+# The hand detector backend lives in a venv (it needs numpy<2 and protobuf<5 from PyPI).
+bash tools/setup-venv.sh
+
 bash tools/build.sh
