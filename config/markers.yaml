@@ -1,0 +1,35 @@
+# Marker detection parameters (apriltag_ros names where they exist) and printed marker sizes.
+# Loaded into the marker detector's private namespace by launch/perception.launch; read by
+# dualgrasp.markers.DetectorConfig.from_dict and MarkerSizes.from_dict.
+# Corner accuracy behind these defaults: bench/results/marker_corners.md.
+
+backend: apriltag            # apriltag (libapriltag 3) | aruco (OpenCV)
+tag_family: tag36h11         # apriltag backend: tag36h11, tag25h9, tag16h5, tagStandard41h12, ...
+tag_threads: 1               # detector threads; 0 = all cores but one (apriltag_ros semantics)
+tag_decimate: 2.0            # quad_decimate: 2 is several times faster than 1 with the same corner
+                             # accuracy (edges are refined at full resolution) but needs markers of
+                             # >= ~23 px a side (4 cm at 0.7 m with fx 403): use 1.0 (+ tag_blur 0.8
+                             # on noisy images) for smaller or farther markers
+tag_blur: 0.0                # quad_sigma [px]; 0.8 helps very noisy images
+tag_refine_edges: true       # libapriltag edge fit: 0.08 vs 0.43 px RMS at decimate 2 (renders)
+max_hamming_dist: 2          # corrected bits accepted (0..2)
+min_decision_margin: 25.0    # AprilTag decision margin floor (true tags on real photos: >= 45)
+
+aruco_dictionary: DICT_APRILTAG_36h11   # aruco backend: OpenCV name, or a path to a dictionary .yml
+aruco_corner_refinement: APRILTAG       # NONE | SUBPIX | CONTOUR | APRILTAG (most accurate here)
+edge_refinement: true                   # our edge line fit after either backend: 0.03 px RMS on renders
+
+# Printed size [m] = edge of the black square (AprilTag's and ArUco's definition).
+default_size: 0.05           # the paper's markers share one width; null drops unlisted ids
+standalone_tags: []          # per-id sizes, e.g. [{id: 4, size: 0.08, name: bar_left}]
+
+# Objects (dualgrasp.targets.objects_from_config). Empty: the paper's rule, markers sorted by id
+# and paired (0, 1), (2, 3), ... with an unpaired extra marker ignored. Listing objects overrides
+# that rule; each entry has a name, a width [m] (distance between its two marker centres, checked
+# against the measured one), and either `marker_ids: [left_end_id, right_end_id]` (ordered: the
+# object's x axis runs from the first to the second) or `markers: [a, b]` (unordered pair).
+# An id may belong to one object only. Example:
+#   objects:
+#     - {name: bar, marker_ids: [0, 1], width: 0.30}
+#     - {name: tray, markers: [2, 3], width: 0.24}
+objects: []
