@@ -1,0 +1,84 @@
+<?xml version="1.0"?>
+<!-- The simulated Baxter workcell: kinematic mock + robot_state_publisher (mock_baxter.launch),
+     the world (scripts/sim_world_node: scene, grasp physics, rendered left hand camera, truth),
+     perception (perception.launch), the hand detector, the arm controllers (controllers.launch)
+     and, with gui:=true, rviz.
+     Args:
+       scene, variant        scene file (config/scenes/*.yaml) and one of its variants ('' = none)
+       table_z               table surface height in base [m] ('' = the scene's)
+       table_below_camera    table this far below the hand camera at start [m] ('' = the scene's)
+       lighting              natural | lighting (= extra_light) ('' = the scene's)
+       seed                  sensor-noise seed (-1 = the scene's)
+       camera_rate           rendered frames per second (0 = the scene's camera rate)
+       supersample           marker supersampling of the renderer (4; 2 is cheaper)
+       place_offset          intended grasp -> place displacement for the judge ([0, 0.05, 0] =
+                             config/grasp.yaml plan/place_offset)
+       perception, hands, controllers   include those parts (true)
+       mode, n_frames, depth_model      passed to perception.launch
+       sync_mode, ik         passed to controllers.launch
+       gui                   rviz (false)
+     The mock's arms start at the controllers' start pose (config/grasp.yaml plan/start_*), the
+     left one looking down at the table. -->
+<launch>
+  <arg name="scene" default="$(find dualgrasp)/config/scenes/table1_NL_d3.yaml"/>
+  <arg name="variant" default="p1_straight"/>
+  <arg name="table_z" default=""/>
+  <arg name="table_below_camera" default=""/>
+  <arg name="lighting" default=""/>
+  <arg name="seed" default="-1"/>
+  <arg name="camera_rate" default="0"/>
+  <arg name="supersample" default="4"/>
+  <arg name="place_offset" default="[0.0, 0.05, 0.0]"/>
+  <arg name="perception" default="true"/>
+  <arg name="hands" default="true"/>
+  <arg name="controllers" default="true"/>
+  <arg name="mode" default=""/>
+  <arg name="n_frames" default=""/>
+  <arg name="depth_model" default="$(find dualgrasp)/config/depth_model.yaml"/>
+  <arg name="sync_mode" default="stamp"/>
+  <arg name="ik" default="local"/>
+  <arg name="gui" default="false"/>
+
+  <!-- mock Baxter + URDF + robot_state_publisher -->
+  <include file="$(find dualgrasp)/launch/mock_baxter.launch"/>
+  <group ns="mock_baxter">
+    <!-- the controllers' start pose (config/grasp.yaml plan/start_left, start_right) -->
+    <rosparam param="initial_positions/left">[-0.598, -1.320, -0.390, 1.445, 0.095, 1.464, -0.202]</rosparam>
+    <rosparam param="initial_positions/right">[0.179, -1.338, 0.247, 1.457, -0.057, 1.458, -0.359]</rosparam>
+  </group>
+
+  <!-- the world: scene, grasp physics, hand camera, truth (dualgrasp/sim/*) -->
+  <node pkg="dualgrasp" type="sim_world_node" name="sim_world" output="screen" required="true">
+    <param name="scene" value="$(arg scene)"/>
+    <param name="variant" value="$(arg variant)"/>
+    <param if="$(eval arg('table_z') != '')" name="table_z" value="$(arg table_z)" type="double"/>
+    <param if="$(eval arg('table_below_camera') != '')" name="table_below_camera"
+           value="$(arg table_below_camera)" type="double"/>
+    <param name="lighting" value="$(arg lighting)"/>
+    <param name="seed" value="$(arg seed)" type="int"/>
+    <param name="camera_rate" value="$(arg camera_rate)" type="double"/>
+    <param name="supersample" value="$(arg supersample)" type="int"/>
+    <rosparam param="place_offset" subst_value="true">$(arg place_offset)</rosparam>
+  </node>
+
+  <!-- ============ PERCEPTION: marker detector + target localizer (perception.launch) ============ -->
+  <include if="$(arg perception)" file="$(find dualgrasp)/launch/perception.launch">
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="n_frames" value="$(arg n_frames)"/>
+    <arg name="depth_model" value="$(arg depth_model)"/>
+  </include>
+
+  <!-- ============ HAND DETECTOR (Eq. 11 selection); exits with a message if its backend is
+       not installed (make setup-hands), which does not stop the rest ============ -->
+  <node if="$(arg hands)" pkg="dualgrasp" type="hand_detector_node" name="hand_detector" output="screen">
+    <rosparam command="load" file="$(find dualgrasp)/config/hands.yaml"/>
+  </node>
+
+  <!-- ============ CONTROLLERS: main + auxiliary (controllers.launch) ============ -->
+  <include if="$(arg controllers)" file="$(find dualgrasp)/launch/controllers.launch">
+    <arg name="sync_mode" value="$(arg sync_mode)"/>
+    <arg name="ik" value="$(arg ik)"/>
+  </include>
+
+  <node if="$(arg gui)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/dualgrasp.rviz"/>
+</launch>
