@@ -127,6 +127,12 @@ class CameraModel:
     def undistort_pixels(self, uv) -> np.ndarray:
         """Map raw (distorted) pixels to the ideal pinhole image of the same K.
 
+        plumb_bob (up to 5 coefficients) is inverted by Newton's method: OpenCV's fixed-point
+        iteration in ``cv2.undistortPoints`` diverges in the far corners of Baxter's 1280x800
+        image with its 640x400 calibration's D (hundreds of pixels off at (0, 0)), while the
+        model is still monotonic there, so Newton from the raw position converges. Rational
+        and thin-prism models (more than 5 coefficients) use OpenCV's iteration.
+
         Args:
             uv: (N, 2) raw pixel coordinates [px].
         Returns:
@@ -135,11 +141,16 @@ class CameraModel:
         uv = as_points2d(uv, "uv")
         if not self.has_distortion or len(uv) == 0:
             return uv.copy()
-        out = cv2.undistortPointsIter(
-            uv.reshape(-1, 1, 2), self.K, self.D, None, self.K,
-            (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10),
-        )
-        return out.reshape(-1, 2)
+        if self.D.size > 5 and np.any(self.D[5:] != 0):
+            out = cv2.undistortPointsIter(
+                uv.reshape(-1, 1, 2), self.K, self.D, None, self.K,
+                (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10),
+            )
+            return out.reshape(-1, 2)
+        xd = (uv[:, 0] - self.cx) / self.fx
+        yd = (uv[:, 1] - self.cy) / self.fy
+        x, y = _invert_plumb_bob(xd, yd, np.pad(self.D, (0, max(0, 5 - self.D.size)))[:5])
+        return np.column_stack([x * self.fx + self.cx, y * self.fy + self.cy])
 
     def distort_pixels(self, uv_ideal) -> np.ndarray:
         """Map ideal pinhole pixels (same K) to raw distorted pixels (inverse of undistort)."""
@@ -184,6 +195,38 @@ class CameraModel:
             (uv[:, 0] >= -0.5 + margin) & (uv[:, 0] <= self.width - 0.5 - margin)
             & (uv[:, 1] >= -0.5 + margin) & (uv[:, 1] <= self.height - 0.5 - margin)
         )
+
+
+def plumb_bob_with_jacobian(x: np.ndarray, y: np.ndarray, D: np.ndarray):
+    """plumb_bob (k1 k2 p1 p2 k3) of normalised coordinates and its 2x2 Jacobian.
+
+    Returns:
+        (xd, yd, jxx, jxy, jyx, jyy): distorted normalised coordinates and d(xd, yd)/d(x, y).
+    """
+    k1, k2, p1, p2, k3 = D[:5]
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    drad = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2))  # d radial / d(x or y), divided by x or y
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    jxx = radial + x * x * drad + 2.0 * p1 * y + 6.0 * p2 * x
+    jxy = x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y
+    jyy = radial + y * y * drad + 6.0 * p1 * y + 2.0 * p2 * x
+    return xd, yd, jxx, jxy, jxy, jyy
+
+
+def _invert_plumb_bob(xd: np.ndarray, yd: np.ndarray, D: np.ndarray, iterations: int = 30):
+    """Normalised ideal coordinates whose plumb_bob distortion is (xd, yd): Newton's method."""
+    x, y = xd.copy(), yd.copy()
+    for _ in range(iterations):
+        fx_, fy_, a, b, c, d = plumb_bob_with_jacobian(x, y, D)
+        ex, ey = xd - fx_, yd - fy_
+        det = a * d - b * c
+        x += (d * ex - b * ey) / det
+        y += (a * ey - c * ex) / det
+        if max(np.abs(ex).max(), np.abs(ey).max()) < 1e-12:
+            break
+    return x, y
 
 
 #: Baxter's left hand camera at the full 1280x800 sensor. K and D are the per-unit 640x400

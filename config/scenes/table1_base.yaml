@@ -1,0 +1,87 @@
+# Base scene of the paper's Experiment 1 (Table 1): one marked bar on the workbench, seen from
+# above by Baxter's left hand camera. The ten Table 1 scenes (table1_{NL,EL}_d{1..5}.yaml)
+# extend this file; they change only the table height and the lighting. Every key below is
+# documented with its default (the value the loader uses when the key is absent).
+# Units: metres, radians (REP-103), frame `base`; colours BGR 0..255.
+# Load with dualgrasp.scene.load_scene(path, variant=...) or `make_scene_bag --variant ...`.
+
+seed: 0                      # default 0: sensor-noise seed (make_scene_bag --seed overrides)
+
+camera:
+  # Exactly one of `joint_angles` (left arm s0 s1 e0 e1 w0 w1 w2 [rad], FK through urdf/baxter.urdf)
+  # or `pose: {position: [x, y, z], rpy: [r, p, y]}` of the optical frame left_hand_camera.
+  # These angles put the camera at about (0.62, 0.12, 0.30) looking straight down, image right =
+  # the robot's right (-y), image down = towards the robot (-x). Vary the table, not the arm.
+  joint_angles: [-0.7441, -1.1298, -0.4112, 1.5767, 0.1869, 1.163, -0.4091]
+  # other_joints: {right_s0: 0.0, head_pan: 0.0}  # default: right arm at neutral, head_pan 0
+  # frame_id: left_hand_camera                    # default (a leading slash is stripped)
+  mode: [1280, 800]          # default [1280, 800]; any Baxter mode (binned calibration)
+  rate: 20.0                 # default 20 Hz (Baxter's hand camera fps is not documented)
+  blur_sigma: 0.6            # default 0.6 px: optical blur (Gaussian sigma)
+  noise_sigma: 2.0           # default 2.0 DN: sensor noise (Gaussian, per channel)
+  # true_intrinsics: {fx, fy, cx, cy, D}  # default: camera.py BAXTER_LEFT_HAND_1280x800
+
+calibration_error:           # what camera_info (nominal) gets wrong w.r.t. the true lens
+  focal_pct: 1.0             # default 0: nominal fx, fy = true * (1 + focal_pct / 100)
+  principal_point_px: [2.0, -1.5]   # default [0, 0]: nominal cx, cy = true + these [px]
+  distortion_scale: 0.9      # default 1: nominal D = true D * distortion_scale
+  printed_size_pct: 0.5      # default 0: printed black square = nominal size * (1 + pct / 100)
+
+table:
+  # Exactly one of `z` (surface height in base [m]) or `below_camera` (camera height above it [m]).
+  below_camera: 0.50
+  center: [0.70, 0.10]       # default [0.70, 0.10]: rectangle centre (x, y) in base
+  size: [1.40, 1.80]         # default [1.40, 1.80]: rectangle size (x, y)
+  floor_color: [60, 60, 64]  # default: what is seen past the table's edge
+  texture:
+    kind: wood               # default wood (grain + rings) | noise (blotchy)
+    seed: 7                  # default 0
+    color: [120, 160, 190]   # default [120, 160, 190] (light wood)
+    contrast: 0.25           # default 0.25: relative amplitude of the texture
+    texel: 0.002             # default 0.002 m per texel
+
+objects:
+  - name: bar                # required, unique
+    length: 0.30             # required: x size [m] (end 0 at -x, end 1 at +x)
+    width: 0.08              # required: y size
+    height: 0.04             # required: z size (it stands on the table)
+    color: [70, 140, 215]    # default [70, 140, 215]: top face (sides drawn darker)
+    pose: {x: 0.62, y: 0.12, yaw: -1.5708}   # required x, y; yaw default 0 (-90 deg: end 0 on
+                                              # the robot's left, markers upright in the image)
+    ends:                    # exactly two; `marker` may be omitted for an unmarked end
+      - marker:
+          family: tag36h11   # default tag36h11 (or tag25h9, tag16h5, an OpenCV DICT_* name)
+          id: 0              # required
+          size: 0.05         # required: NOMINAL black-square edge [m] (config/markers.yaml)
+          # printed_size: 0.05025   # default size * (1 + printed_size_pct / 100)
+          quiet_zone_cells: 1       # default 1: white border in code cells
+          offset: [0.0, 0.0]        # default [0, 0]: [inward from the end, across +y] [m]
+          yaw: 0.0                  # default 0: in-plane rotation on the bar [rad]
+      - marker: {family: tag36h11, id: 1, size: 0.05}
+
+free_markers: []             # default none: interference markers on the table,
+                             # each {family, id, size, pose: {x, y, yaw}}
+
+lighting:
+  preset: natural            # natural | lighting (= extra_light); keys below override the preset
+  # gain: 0.85               # preset natural: 0.85; lighting: 1.10
+  # offset: 0.0              # [DN] natural 0; lighting 8
+  # gradient: [0.12, -0.08]  # relative gain change centre -> right edge, centre -> bottom edge
+  # vignetting: 0.15         # relative gain lost in the corners
+  # spot: {u: 0.62, v: 0.38, radius: 0.25, strength: 0.30}  # highlight (lighting preset)
+
+# hand: {pixel: [u, v] | over_object: NAME, pixel_offset: [du, dv], scale: 1.0, rotation: 0.0}
+
+# Fig. 7(a): approximate target positions (centre and four around it), each without
+# ("straight", yaw -90 deg) and with ("deflected", yaw -90 deg +/- 20 deg) deflection.
+variants:
+  p1_straight:  {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.62, y: 0.12, yaw: -1.5708}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p2_straight:  {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.70, y: 0.20, yaw: -1.5708}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p3_straight:  {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.70, y: 0.04, yaw: -1.5708}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p4_straight:  {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.55, y: 0.20, yaw: -1.5708}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p5_straight:  {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.55, y: 0.04, yaw: -1.5708}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p1_deflected: {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.62, y: 0.12, yaw: -1.2217}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p2_deflected: {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.70, y: 0.20, yaw: -1.9199}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p3_deflected: {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.70, y: 0.04, yaw: -1.2217}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p4_deflected: {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.55, y: 0.20, yaw: -1.9199}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
+  p5_deflected: {objects: [{name: bar, length: 0.30, width: 0.08, height: 0.04, pose: {x: 0.55, y: 0.04, yaw: -1.2217}, ends: [{marker: {id: 0, size: 0.05}}, {marker: {id: 1, size: 0.05}}]}]}
