@@ -158,6 +158,24 @@ def _solver_frame(ideal: np.ndarray):
     return G, order
 
 
+def _pnp_candidates(obj, img, K, frame, flags):
+    """Both PnP solutions, refined, as (rms error [px], R marker->camera, t [m]) sorted by error.
+
+    Solutions with a non-finite rotation, translation or error are dropped (never sorted: NaN
+    has no order)."""
+    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, None, flags=flags)
+    candidates = []
+    for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
+        if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+            continue
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec.copy(), tvec.copy())
+        err = _rms_reprojection(obj, img.reshape(-1, 2), rvec, tvec, K)
+        if np.isfinite(err) and np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec)):
+            candidates.append((err, cv2.Rodrigues(rvec)[0] @ frame, tvec.reshape(3)))
+    candidates.sort(key=lambda c: c[0])
+    return candidates
+
+
 def _facing_camera(R: np.ndarray, t: np.ndarray) -> bool:
     """True when the marker's z axis (out of the face) points towards the camera."""
     return float(R[:, 2] @ t) < 0.0
@@ -201,14 +219,14 @@ def estimate_marker_pose(
     obj = marker_object_points(size_m)
     frame, order = _solver_frame(ideal)
     img = ideal[order].reshape(-1, 1, 2)
-    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-    candidates = []
-    for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec.copy(), tvec.copy())
-        err = _rms_reprojection(obj, img.reshape(-1, 2), rvec, tvec, K)
-        candidates.append((err, cv2.Rodrigues(rvec)[0] @ frame, tvec.reshape(3)))
-    candidates.sort(key=lambda c: c[0])
-    facing = [c for c in candidates if _facing_camera(c[1], c[2]) and c[2][2] > 0]
+    # OpenCV 4.6's IPPE solvers return NaN for an exactly fronto-parallel marker on the optical
+    # axis (a marker straight below a down-looking camera); the iterative solver has no such
+    # singularity, and there the two IPPE solutions coincide anyway.
+    for flags in (cv2.SOLVEPNP_IPPE_SQUARE, cv2.SOLVEPNP_IPPE, cv2.SOLVEPNP_ITERATIVE):
+        candidates = _pnp_candidates(obj, img, K, frame, flags)
+        facing = [c for c in candidates if _facing_camera(c[1], c[2]) and c[2][2] > 0]
+        if facing:
+            break
     if not facing:
         raise ValueError(
             "no PnP solution has the marker facing the camera: are the corners in mirrored "

@@ -217,3 +217,16 @@ def test_marker_pose_transform():
     assert isinstance(pose, MarkerPose)
     assert np.allclose(pose.transform[:3, :3], pose.R) and np.allclose(pose.transform[:3, 3], pose.t)
     assert pose.depth == pytest.approx(0.6, abs=1e-9)
+
+
+@pytest.mark.parametrize("yaw", [0.0, np.pi / 2, np.pi, 1.0])
+@pytest.mark.parametrize("depth", [0.3, 0.394, 0.39509420600815587, 0.7])
+def test_fronto_parallel_marker_on_the_optical_axis(yaw, depth):
+    # OpenCV 4.6's IPPE_SQUARE gives a NaN rotation here (a marker straight below a
+    # down-looking camera); the pose must still come back exact.
+    R = marker_rotation(yaw, 0.0, 0.0)
+    t = np.array([0.0, 0.0, depth])
+    pose = estimate_marker_pose(project_corners(TRUE_CAM, R, t), SIZE, TRUE_CAM)
+    assert np.linalg.norm(pose.t - t) < 1e-6
+    assert rotation_error_deg(pose.R, R) < 1e-3
+    assert np.isfinite(pose.reprojection_error)
