@@ -45,4 +45,5 @@
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>rosnode</test_depend>
 </package>

@@ -1,0 +1,56 @@
+# Grasp plan and controller parameters (loaded by launch/controllers.launch into the private
+# namespaces of main_controller and aux_controller: ~plan/..., ~controller/...).
+# Units: metres, radians, seconds. Frames: base (x forward, y left, z up).
+
+plan:
+  # Start joint angles, SDK order s0 s1 e0 e1 w0 w1 w2 [rad]. The left arm's start is the
+  # camera-view pose: gripper (and hand camera) pointing straight down, tip at about
+  # (0.65, 0.20, 0.30) m in base, hand camera ~0.44 m above base z = 0; a table 0.30-0.70 m
+  # below the camera therefore lies at base z ~ 0.14 .. -0.26 m. The right arm waits mirrored
+  # off to the side, tip at about (0.60, -0.50, 0.30) m, pointing down.
+  start_left: [-0.598, -1.320, -0.390, 1.445, 0.095, 1.464, -0.202]
+  start_right: [0.179, -1.338, 0.247, 1.457, -0.057, 1.458, -0.359]
+  approach_height: 0.10          # pre-grasp height above each grasp point [m]
+  grasp_depth: 0.015             # tip below the marker surface at the grasp [m]
+  # Gripper yaw - marker yaw [rad]: pi/2 closes the fingers (gripper y axis) along the marker's
+  # x axis, across the graspable edge that runs along the marker's left/right edges (Fig. 8).
+  gripper_yaw_offset: 1.5707963267948966
+  lift_height: 0.10              # [m]; equal to approach_height -> the lift reuses the descent's angles
+  place_offset: [0.0, 0.05, 0.0] # object displacement grasp -> place, in base [m]
+  speed_ratio: 0.3               # fraction of each joint velocity limit (SDK default 0.3)
+  max_joint_acceleration: 1.5    # [rad/s^2]
+  max_cartesian_speed: 0.15      # gripper tip [m/s]
+  min_phase_duration: 0.5        # [s]
+  gripper_hold_duration: 0.2     # arms hold this long in gripper phases [s]
+  trajectory_dt: 0.05            # sample period of the planned trajectories [s]
+  cartesian_step: 0.01           # waypoint spacing of Cartesian moves [m]
+  angular_step: 0.05             # [rad]
+  workspace_min: [0.25, -1.0, -0.45]   # gripper tip box in base [m]
+  workspace_max: [1.15, 1.0, 0.70]
+  # table_z: -0.10               # table height in base [m]; unset: marker z - marker_height_above_table
+  marker_height_above_table: 0.03
+  table_clearance: 0.02          # tip above the table away from the object [m]
+  grasp_table_margin: 0.003      # tip above the table at the grasp itself [m]
+  branch_threshold: 0.35         # max joint change between consecutive waypoints [rad]
+  holding_distance_tolerance: 0.001   # gripper distance change allowed while holding [m]
+  holding_rotation_tolerance: 0.0174533  # relative rotation change allowed [rad] (1 deg)
+  reuse_descent_for_lift: true
+
+controller:
+  sync_mode: stamp               # stamp (ours: absolute start stamp in M1) | delay (paper)
+  delay: 0.3                     # delay mode: both sides wait this long after sending/receiving M1 [s]
+  start_margin: 0.3              # stamp mode: M1.start_time = now + start_margin [s]
+  start_tolerance: 0.05          # aux refuses a start time this far in the past [s]
+  start_position_tolerance: 0.03 # arm must be this close (max |dq|, rad) to a phase's first point
+  final_position_tolerance: 0.0087   # max |dq| at the end of a phase [rad] (SDK JOINT_ANGLE_TOLERANCE)
+  settle_timeout: 2.0            # time allowed after a trajectory's end to reach it [s]
+  aux_timeout_margin: 3.0        # MWFA: wait for M2 up to phase duration + this [s]
+  gripper_timeout: 3.0           # [s]
+  max_target_age_s: 30.0         # refuse /dualgrasp/targets older than this [s]
+  min_confidence: 0.5            # refuse targets with a lower confidence
+  max_joint_state_age: 0.25      # joint states older than this are stale [s]
+  skew_threshold: 0.002          # onset distance for the skew measurement [rad]
+  tracking_tolerance: 0.15       # main stops both arms when the right arm is this far off its plan [rad] (0: off)
+  ik: local                      # local (RobotModel) | service (Baxter IK service)
+  arm_speed_ratio: 0.6           # robot position-mode speed cap, above the plan's speed_ratio so streamed
+                                 # trajectories are tracked without lag (SDK set_speed_ratio)

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<!-- Main and auxiliary arm controllers (paper section 3.3), parameters from config/grasp.yaml.
+     Args: config (parameter file), sync_mode (stamp | delay), ik (local | service).
+     Needs a Baxter (real or launch/mock_baxter.launch) and /dualgrasp/targets for grasps. -->
+<launch>
+  <arg name="config" default="$(find dualgrasp)/config/grasp.yaml"/>
+  <arg name="sync_mode" default="stamp"/>
+  <arg name="ik" default="local"/>
+
+  <node pkg="dualgrasp" type="aux_controller_node" name="aux_controller" output="screen">
+    <rosparam command="load" file="$(arg config)"/>
+    <param name="controller/sync_mode" value="$(arg sync_mode)"/>
+  </node>
+  <node pkg="dualgrasp" type="main_controller_node" name="main_controller" output="screen">
+    <rosparam command="load" file="$(arg config)"/>
+    <param name="controller/sync_mode" value="$(arg sync_mode)"/>
+    <param name="controller/ik" value="$(arg ik)"/>
+  </node>
+</launch>
