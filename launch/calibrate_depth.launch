@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<!-- Eq. 2 calibration on the robot (paper section 3.1): the marker detector plus calibrate_depth in
+     live mode. Set the table to each depth of `depths` in turn (true marker-centre Z in the camera
+     frame [m]) and, once it is in place, call
+         rosservice call /calibrate_depth/record
+     calibrate_depth collects n valid frames there (Eq. 1) and, after the last depth, fits Eq. 2,
+     writes `out` (depth_model.yaml) and a PNG plot beside it, and exits (2 if the fit is refused).
+     Args: camera, markers, depths (space-separated list, at least 5), out, order (3 | cv),
+     n_frames, max_residual [m]. -->
+<launch>
+  <arg name="camera" default="/cameras/left_hand_camera"/>
+  <arg name="markers" default="$(find dualgrasp)/config/markers.yaml"/>
+  <arg name="depths" default="0.30 0.40 0.50 0.60 0.70"/>
+  <arg name="out" default="$(find dualgrasp)/config/depth_model.yaml"/>
+  <arg name="order" default="cv"/>
+  <arg name="n_frames" default="20"/>
+  <arg name="max_residual" default="0.003"/>
+
+  <node pkg="dualgrasp" type="marker_detector_node" name="marker_detector" output="screen">
+    <rosparam command="load" file="$(arg markers)"/>
+    <remap from="image" to="$(arg camera)/image"/>
+    <remap from="camera_info" to="$(arg camera)/camera_info"/>
+  </node>
+
+  <node pkg="dualgrasp" type="calibrate_depth" name="calibrate_depth" output="screen" required="true"
+        args="--live --depths $(arg depths) --out $(arg out) --order $(arg order) --n-frames $(arg n_frames) --max-residual $(arg max_residual) --no-prompt"/>
+</launch>

@@ -1,0 +1,35 @@
+<?xml version="1.0"?>
+<!-- Perception of paper sections 3.1-3.3: marker_detector (hand camera -> /dualgrasp/markers,
+     /dualgrasp/debug_image) and target_localizer (Eq. 1-3 depth acquisition, Eq. 2, Eq. 4-10,
+     pairing -> latched /dualgrasp/targets, /dualgrasp/visualization, service
+     /dualgrasp/acquire_depth).
+     Args: camera (topic namespace of the hand camera), config (perception.yaml: localizer
+     parameters), mode (paper | improved | raw; empty = the config file's), markers (markers.yaml:
+     detector parameters, per-id sizes, objects), depth_model (Eq. 2 model file), n_frames (Eq. 1
+     threshold; empty = the config file's), base_frame. -->
+<launch>
+  <arg name="camera" default="/cameras/left_hand_camera"/>
+  <arg name="config" default="$(find dualgrasp)/config/perception.yaml"/>
+  <arg name="mode" default=""/>
+  <arg name="markers" default="$(find dualgrasp)/config/markers.yaml"/>
+  <arg name="depth_model" default="$(find dualgrasp)/config/depth_model.yaml"/>
+  <arg name="n_frames" default=""/>
+  <arg name="base_frame" default="base"/>
+  <arg name="tf_timeout" default="0.1"/>
+
+  <node pkg="dualgrasp" type="marker_detector_node" name="marker_detector" output="screen">
+    <rosparam command="load" file="$(arg markers)"/>
+    <remap from="image" to="$(arg camera)/image"/>
+    <remap from="camera_info" to="$(arg camera)/camera_info"/>
+  </node>
+
+  <node pkg="dualgrasp" type="target_localizer_node" name="target_localizer" output="screen">
+    <rosparam command="load" file="$(arg config)"/>
+    <rosparam command="load" file="$(arg markers)" ns="markers"/>
+    <param if="$(eval arg('mode') != '')" name="mode" value="$(arg mode)"/>
+    <param if="$(eval arg('n_frames') != '')" name="n_frames" value="$(arg n_frames)" type="int"/>
+    <param name="depth_model_file" value="$(arg depth_model)"/>
+    <param name="base_frame" value="$(arg base_frame)"/>
+    <param name="tf_timeout" value="$(arg tf_timeout)"/>
+  </node>
+</launch>
