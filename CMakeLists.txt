@@ -2,25 +2,25 @@ cmake_minimum_required(VERSION 3.0.2)
 project(dualgrasp)
 
 find_package(catkin REQUIRED COMPONENTS
-  message_generation
-  std_msgs
-  geometry_msgs
-  sensor_msgs
-  trajectory_msgs
-  visualization_msgs
   actionlib_msgs
   baxter_core_msgs
+  geometry_msgs
+  message_generation
+  sensor_msgs
+  std_msgs
+  trajectory_msgs
+  visualization_msgs
 )
 
 catkin_python_setup()
 
 add_message_files(DIRECTORY msg FILES
-  MarkerDetection.msg
-  MarkerDetectionArray.msg
   GraspTarget.msg
   GraspTargetArray.msg
   HandDetection.msg
   HandDetectionArray.msg
+  MarkerDetection.msg
+  MarkerDetectionArray.msg
 )
 add_service_files(DIRECTORY srv FILES
   ExecuteArmMotion.srv
@@ -29,24 +29,35 @@ add_action_files(DIRECTORY action FILES
   GraspObject.action
 )
 generate_messages(DEPENDENCIES
-  std_msgs geometry_msgs sensor_msgs trajectory_msgs visualization_msgs actionlib_msgs
+  actionlib_msgs geometry_msgs sensor_msgs std_msgs trajectory_msgs visualization_msgs
 )
 
 catkin_package(CATKIN_DEPENDS
-  message_runtime std_msgs geometry_msgs sensor_msgs trajectory_msgs visualization_msgs
-  actionlib_msgs baxter_core_msgs
+  actionlib_msgs baxter_core_msgs geometry_msgs message_runtime sensor_msgs std_msgs
+  trajectory_msgs visualization_msgs
 )
 
-# Executables: nodes and CLI tools (thin wrappers around src/dualgrasp).
-# Every file in scripts/ is an executable (nodes have a _node suffix, CLI tools do not).
-file(GLOB DUALGRASP_SCRIPTS RELATIVE ${PROJECT_SOURCE_DIR} scripts/*)
-if(DUALGRASP_SCRIPTS)
-  catkin_install_python(PROGRAMS ${DUALGRASP_SCRIPTS}
-    DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
-  )
-endif()
+# Executables: thin nodes (*_node) and CLI tools; test/unit/test_install.py checks every
+# file of scripts/ is listed here.
+catkin_install_python(PROGRAMS
+  scripts/aux_controller_node
+  scripts/calibrate_depth
+  scripts/grasp
+  scripts/hand_detector_node
+  scripts/localize_bag
+  scripts/main_controller_node
+  scripts/make_scene_bag
+  scripts/marker_detector_node
+  scripts/mock_baxter_node
+  scripts/perception_demo
+  scripts/run_trials
+  scripts/sim_camera_node
+  scripts/sim_world_node
+  scripts/target_localizer_node
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+)
 
-install(DIRECTORY launch config urdf data
+install(DIRECTORY config data launch urdf
   DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}
 )
 

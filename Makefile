@@ -23,7 +23,7 @@ test: setup
 	@bash tools/run_tests.sh
 
 lint: setup
-	@source tools/env.sh && catkin_lint -W2 --strict . baxter_core_msgs --ignore missing_depend
+	@source tools/env.sh && catkin_lint -W2 --strict "$$DUALGRASP_WS/src/dualgrasp" baxter_core_msgs
 
 clean:
 	rm -rf .ws

@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.0.2)
 project(baxter_core_msgs)
 
-find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs sensor_msgs)
+find_package(catkin REQUIRED COMPONENTS geometry_msgs message_generation sensor_msgs std_msgs)
 
 add_message_files(DIRECTORY msg FILES
   AssemblyState.msg
@@ -27,6 +27,6 @@ add_service_files(DIRECTORY srv FILES
   OpenCamera.srv
   SolvePositionIK.srv
 )
-generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs)
+generate_messages(DEPENDENCIES geometry_msgs sensor_msgs std_msgs)
 
-catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs)
+catkin_package(CATKIN_DEPENDS geometry_msgs message_runtime sensor_msgs std_msgs)
