@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 export PATH := /usr/bin:/bin:/usr/sbin:/sbin:$(PATH)
 
-.PHONY: all setup setup-hands build demo test lint clean
+.PHONY: all setup setup-hands build demo demo-perception test lint clean
 
 all: test
 
@@ -18,6 +18,10 @@ setup-hands:
 
 demo: setup
 	@bash tools/demo.sh
+
+# The perception library alone on synthetic marker corners (no ROS master).
+demo-perception: setup
+	@source tools/env.sh && rosrun dualgrasp perception_demo
 
 test: setup
 	@bash tools/run_tests.sh
