@@ -26,6 +26,7 @@ from dualgrasp.camera import BAXTER_LEFT_HAND_1280x800
 from dualgrasp.markers import marker_image
 from dualgrasp.msg import GraspTargetArray, MarkerDetectionArray
 from dualgrasp.transforms import make_transform
+from dualgrasp.errors import WaitTimeout
 from dualgrasp.waiting import wait_for
 
 CAMERA = BAXTER_LEFT_HAND_1280x800.without_distortion()
@@ -107,6 +108,20 @@ class BadInputTest(unittest.TestCase):
         self.wait_markers(stamp)
         return stamp
 
+    def send_first_frame(self, attempts=5, **kwargs):
+        """The first frame, re-sent until the detector answers: a new connection can lose its
+        first message (the synchroniser may see the image before its camera_info connects)."""
+        for attempt in range(attempts):
+            stamp = self.send(**kwargs)
+            try:
+                wait_for(lambda: stamp in self.markers, timeout=TIMEOUT / attempts,
+                         description=f"markers at {stamp}")
+                return stamp
+            except WaitTimeout:
+                if attempt == attempts - 1:
+                    raise
+        return stamp
+
     def wait_markers(self, stamp):
         wait_for(lambda: stamp in self.markers, timeout=TIMEOUT, description=f"markers at {stamp}")
         return self.markers[stamp]
@@ -125,12 +140,14 @@ class BadInputTest(unittest.TestCase):
         self.assertNotIn(stamp, self.markers)
 
     def targets_with_stamps(self, stamps):
+        """Target arrays holding at least one target, stamped with one of ``stamps`` (an empty
+        array is the localizer clearing its latched targets: no target)."""
         with self.lock:
-            return [t for t in self.targets if round(t.header.stamp.to_sec(), 3) in stamps]
+            return [t for t in self.targets if t.targets and round(t.header.stamp.to_sec(), 3) in stamps]
 
     # ------------------------------------------------------------------ tests (run in name order)
     def test_1_bad_images_and_camera_info(self):
-        first = self.send_and_wait(ids=(0, None))   # fixes nothing yet: one marker only
+        first = self.send_first_frame(ids=(0, None))   # fixes nothing yet: one marker only
         bad = self.send(image=ros_conv.numpy_to_image(np.zeros((CAMERA.height, CAMERA.width), np.uint8)),
                         encoding="16UC1")
         self.wait_log("marker_detector", "unsupported image encoding")
