@@ -44,28 +44,26 @@ def check_finite_array(value, name: str, shape: Optional[Tuple] = None, allow_em
     return arr
 
 
+def _as_points(value, name: str, dim: int, allow_empty: bool) -> np.ndarray:
+    """Return an (N, dim) float array; a single (dim,) point becomes (1, dim)."""
+    arr = check_finite_array(value, name, allow_empty=allow_empty)
+    if arr.ndim == 1 and arr.size == dim:
+        arr = arr.reshape(1, dim)
+    if arr.size == 0:
+        return np.zeros((0, dim))
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise ValueError(f"{name} must have shape (N, {dim}), got {arr.shape}")
+    return arr
+
+
 def as_points2d(value, name: str, allow_empty: bool = True) -> np.ndarray:
     """Return an (N, 2) float array; a single (2,) point becomes (1, 2)."""
-    arr = check_finite_array(value, name, allow_empty=allow_empty)
-    if arr.ndim == 1 and arr.size == 2:
-        arr = arr.reshape(1, 2)
-    if arr.size == 0:
-        return np.zeros((0, 2))
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (N, 2), got {arr.shape}")
-    return arr
+    return _as_points(value, name, 2, allow_empty)
 
 
 def as_points3d(value, name: str, allow_empty: bool = True) -> np.ndarray:
     """Return an (N, 3) float array; a single (3,) point becomes (1, 3)."""
-    arr = check_finite_array(value, name, allow_empty=allow_empty)
-    if arr.ndim == 1 and arr.size == 3:
-        arr = arr.reshape(1, 3)
-    if arr.size == 0:
-        return np.zeros((0, 3))
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (N, 3), got {arr.shape}")
-    return arr
+    return _as_points(value, name, 3, allow_empty)
 
 
 def check_finite_scalar(value, name: str) -> float:
