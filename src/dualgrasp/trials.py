@@ -124,6 +124,19 @@ def _jittered(rng, x, y, yaw):
     return (round(float(x + dx), 4), round(float(y + dy), 4), round(float(yaw + dyaw), 4))
 
 
+def _requested_rows(rows, known: Mapping, table: str) -> List[str]:
+    """The rows to run (all of ``known`` when ``rows`` is None), each checked to exist.
+
+    Raises:
+        ValueError: a row ``known`` does not have.
+    """
+    rows = list(known) if rows is None else list(rows)
+    for row in rows:
+        if row not in known:
+            raise ValueError(f"unknown {table} row {row!r}; known: {list(known)}")
+    return rows
+
+
 def table1_trials(seed: int = 0, per_set: int = 10, rows: Optional[Sequence[str]] = None) -> List[Trial]:
     """Table 1's trials: every row x {straight, deflected} x ``per_set`` (<= 10) trials.
 
@@ -132,11 +145,8 @@ def table1_trials(seed: int = 0, per_set: int = 10, rows: Optional[Sequence[str]
     Raises ValueError on an unknown row or a bad ``per_set``.
     """
     per_set = _check_count(per_set, "per_set")
-    rows = list(TABLE1_ROWS) if rows is None else list(rows)
     out = []
-    for row in rows:
-        if row not in TABLE1_ROWS:
-            raise ValueError(f"unknown Table 1 row {row!r}; known: {list(TABLE1_ROWS)}")
+    for row in _requested_rows(rows, TABLE1_ROWS, "Table 1"):
         below, lighting, scene = TABLE1_ROWS[row]
         for deflected in (False, True):
             tag = "y" if deflected else "n"
@@ -165,11 +175,8 @@ def table2_trials(seed: int = 0, per_set: int = 10, rows: Optional[Sequence[str]
     """Table 2's trials: NL3, NL4, EL4 x ``per_set`` (<= 10); the hand selects bar_a at even
     and bar_b at odd trials (two-object rows). Raises ValueError on an unknown row."""
     per_set = _check_count(per_set, "per_set")
-    rows = list(TABLE2_ROWS) if rows is None else list(rows)
     out = []
-    for row in rows:
-        if row not in TABLE2_ROWS:
-            raise ValueError(f"unknown Table 2 row {row!r}; known: {list(TABLE2_ROWS)}")
+    for row in _requested_rows(rows, TABLE2_ROWS, "Table 2"):
         below, lighting, scene = TABLE2_ROWS[row]
         set_id = f"T2/{row}"
         layout = TABLE2_LAYOUTS[row]
