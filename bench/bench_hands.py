@@ -31,6 +31,7 @@ os.environ.setdefault("GLOG_minloglevel", "2")   # MediaPipe's per-graph INFO li
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "test" / "unit"))
@@ -41,10 +42,14 @@ CONFIGS = [  # (label, mediapipe section); the default is config/hands.yaml's
     ("full frame, full models", {"model_complexity": 1, "min_detection_confidence": 0.5, "tiles": [1, 1]}),
     ("full frame, lite models", {"model_complexity": 0, "tiles": [1, 1]}),
     ("frame + 2x2 tiles, lite", {"model_complexity": 0, "tiles": [2, 2], "tile_overlap": 0.25}),
-    ("frame + 2x3 tiles, full", {"model_complexity": 1, "min_detection_confidence": 0.5}),
-    ("frame + 2x3 tiles, lite (default)", {}),
+    ("frame + 2x3 tiles, full", {"model_complexity": 1, "min_detection_confidence": 0.5, "tiles": [2, 3]}),
+    ("frame + 2x3 tiles, lite", {"tiles": [2, 3]}),
+    ("frame + 3x4 tiles, lite", {"tiles": [3, 4]}),
+    ("frame + 2x3 and 3x4 tiles, lite (default)", {}),
     ("default, tiles only if no hand", {"tiles_when": "no_hand"}),
 ]
+#: config/hands.yaml's mediapipe section: what the node runs; each CONFIGS entry changes it
+NODE_DEFAULTS = yaml.safe_load((ROOT / "config" / "hands.yaml").read_text())["mediapipe"]
 CUTOUT_LONG_SIDE_PX = 320   # data/hand/hand_rgba.png
 
 
@@ -93,7 +98,7 @@ def synthetic_frames(n, seed):
 
 
 def bench_mediapipe(section, frames, empty):
-    with hd.make_hand_detector({"backend": "mediapipe", "mediapipe": section}) as det:
+    with hd.make_hand_detector({"backend": "mediapipe", "mediapipe": {**NODE_DEFAULTS, **section}}) as det:
         det.detect(frames[0][0])  # warm-up: graph start and model load
         times, cpu, found, near, far = [], [], 0, [0, 0], [0, 0]
         for image, center, depth in frames:

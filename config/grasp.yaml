@@ -20,6 +20,8 @@ plan:
   speed_ratio: 0.3               # fraction of each joint velocity limit (SDK default 0.3)
   max_joint_acceleration: 1.5    # [rad/s^2]
   max_cartesian_speed: 0.15      # gripper tip [m/s]
+  holding_cartesian_speed: 0.075 # gripper tip while both grippers hold the object [m/s]: each arm streams
+                                 # on its own, so a stalled loop shifts the gripper distance ~ speed x stall
   min_phase_duration: 0.5        # [s]
   gripper_hold_duration: 0.2     # arms hold this long in gripper phases [s]
   trajectory_dt: 0.05            # sample period of the planned trajectories [s]

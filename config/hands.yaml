@@ -5,6 +5,7 @@ backend: mediapipe        # "mediapipe" (legacy MediaPipe Hands, offline) or "on
 rate: 2.0                 # detections per second at most (each frame at most once); a frame costs ~0.2-0.45 s of one core
 enabled: false            # true: detect always; false: only while a selection is pending (>1 target, none selected)
 max_image_age: 1.0        # s: an image older than this (ROS time) is not processed
+warm_up_size: [1280, 800] # px: one detection on a blank frame this size at start (graph building)
 
 mediapipe:
   model_complexity: 0           # 0 lite, 1 full palm + landmark models (lite finds small hands better)
@@ -14,8 +15,10 @@ mediapipe:
   static_image_mode: true       # every frame detected afresh (independent frames for Eq. 11's count)
   box_margin: 0.1               # box = landmarks' extent + 10 % on each side
   center: palm                  # "palm": mean of wrist + 4 MCP landmarks; "box": box centre
-  tiles: [2, 3]                 # full frame, then 2 rows x 3 cols of overlapping tiles: small hands (0.5-0.7 m)
-  tile_overlap: 0.35            # 170-195 px at 1280x800: a 145 px hand fits whole in some tile
+  tiles: [[2, 3], [3, 4]]       # full frame, then 2 x 3 and 3 x 4 overlapping tiles (rows x cols): small hands
+                                # (0.5-0.7 m). Each grid alone misses a 140 px hand at some places (2 x 3: lying
+                                # on an orange, skin-like bar; 3 x 4: near the image border); [2, 3] is ~3x faster
+  tile_overlap: 0.35            # a 145 px hand fits whole in some tile
   tiles_when: always            # "no_hand": tiles only when the full frame found none (faster for near hands)
   merge_iou: 0.3
 

@@ -25,8 +25,13 @@ targets:
   width_tolerance: 0.02      # |measured - configured| object width allowed [m]
   default_width: 0.0         # expected width for ascending-id pairing [m]; 0 = no width check
 
+# Eq. 11 in target_localizer, on the frames of hand_detector (/dualgrasp/hands, config/hands.yaml).
 selection:
-  k: 3                       # Eq. 11: consecutive frames the hand must stay on one object
-  max_age_s: 0.5             # hand detections older than this are ignored [s]
+  k: 3                       # Eq. 11: consecutive hand frames the hand must stay on one object
+  max_age_s: 10.0            # a hand frame whose image is older than this on arrival is ignored [s].
+                             # mediapipe's 19 tiled passes take ~0.5 s per frame on an idle core and
+                             # 3-4 s on a loaded 2-core workstation; frames of images taken before a
+                             # reset (/dualgrasp/reset_selection) are dropped by their stamp anyway
   box_margin_px: 30.0        # grow Eq. 11's box by this on every side (0 = paper) [px]
-  latch: true                # keep the selection until the next grasp
+  latch: true                # keep the selection until /dualgrasp/reset_selection (after each grasp)
+  forget_after_s: 1.0        # an object unseen this long stops being a candidate [s]

@@ -2,17 +2,21 @@
 <!-- Kinematic Baxter mock speaking Baxter's ROS API (/robot/..., /ExternalTools/...), the URDF on
      /robot_description and robot_state_publisher turning /robot/joint_states into TF.
      Args: config (parameter file of the mock, see config/mock_baxter.yaml),
-           start_enabled, publish_state (robot_state_publisher on/off). -->
+           start_enabled, publish_state (robot_state_publisher on/off), nice (the mock's niceness,
+           default 0: a real Baxter's joint controllers do not share the workstation's CPU, so the
+           simulated workcell runs the mock ahead of the rest). -->
 <launch>
   <arg name="config" default="$(find dualgrasp)/config/mock_baxter.yaml"/>
   <arg name="start_enabled" default="true"/>
   <arg name="publish_state" default="true"/>
+  <arg name="nice" default="0"/>
 
   <include file="$(find dualgrasp)/launch/robot_description.launch">
     <arg name="publish_state" value="$(arg publish_state)"/>
   </include>
 
-  <node pkg="dualgrasp" type="mock_baxter_node" name="mock_baxter" output="screen" required="true">
+  <node pkg="dualgrasp" type="mock_baxter_node" name="mock_baxter" output="screen" required="true"
+        launch-prefix="nice -n $(arg nice)">
     <rosparam command="load" file="$(arg config)"/>
     <param name="start_enabled" value="$(arg start_enabled)"/>
   </node>

@@ -17,6 +17,7 @@
        mode, n_frames, depth_model      passed to perception.launch
        sync_mode, ik         passed to controllers.launch
        gui                   rviz (false)
+       control_nice          niceness of the mock and the controllers (-5; needs root, else 0)
      The mock's arms start at the controllers' start pose (config/grasp.yaml plan/start_*), the
      left one looking down at the table. -->
 <launch>
@@ -38,9 +39,14 @@
   <arg name="sync_mode" default="stamp"/>
   <arg name="ik" default="local"/>
   <arg name="gui" default="false"/>
+  <!-- niceness of the mock and the controllers: the robot's joint control and the arms' streaming
+       loops go ahead of rendering and perception when the CPU is short (needs root, else 0) -->
+  <arg name="control_nice" default="-5"/>
 
   <!-- mock Baxter + URDF + robot_state_publisher -->
-  <include file="$(find dualgrasp)/launch/mock_baxter.launch"/>
+  <include file="$(find dualgrasp)/launch/mock_baxter.launch">
+    <arg name="nice" value="$(arg control_nice)"/>
+  </include>
   <group ns="mock_baxter">
     <!-- the controllers' start pose (config/grasp.yaml plan/start_left, start_right) -->
     <rosparam param="initial_positions/left">[-0.598, -1.320, -0.390, 1.445, 0.095, 1.464, -0.202]</rosparam>
@@ -78,6 +84,7 @@
   <include if="$(arg controllers)" file="$(find dualgrasp)/launch/controllers.launch">
     <arg name="sync_mode" value="$(arg sync_mode)"/>
     <arg name="ik" value="$(arg ik)"/>
+    <arg name="nice" value="$(arg control_nice)"/>
   </include>
 
   <node if="$(arg gui)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/dualgrasp.rviz"/>

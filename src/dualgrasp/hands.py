@@ -48,6 +48,8 @@ __all__ = [
     "MediapipeHandDetector",
     "landmarks_box",
     "palm_center",
+    "mediapipe_available",
+    "tile_grids",
     "tile_windows",
     "OnnxConfig",
     "OnnxHandDetector",
@@ -214,6 +216,19 @@ def project_venv_site_packages() -> Optional[Path]:
     return None
 
 
+#: The legacy MediaPipe Hands solution the mediapipe backend runs.
+MEDIAPIPE_HANDS_MODULE = "mediapipe.python.solutions.hands"
+
+
+def mediapipe_available() -> bool:
+    """Whether the mediapipe backend can be imported (system or project venv)."""
+    try:
+        import_optional(MEDIAPIPE_HANDS_MODULE, "mediapipe backend")
+        return True
+    except BackendUnavailable:
+        return False
+
+
 def import_optional(module: str, what: str):
     """Import ``module``; if missing, retry with the project venv's site-packages first on sys.path.
 
@@ -259,7 +274,9 @@ class MediapipeConfig:
             extent (fingertip landmarks sit inside the finger's end; the wrist landmark at its
             centre).
         center: "palm" (mean of wrist and MCP landmarks) or "box" (box centre).
-        tiles: (rows, cols) of overlapping windows run after the full frame: the palm detector
+        tiles: (rows, cols) of overlapping windows run after the full frame, or a list of such
+            grids run one after the other (several scales: each grid misses hands at some
+            positions and backgrounds that another finds; stored as a tuple of grids). The palm detector
             sees the whole image scaled to 192 px, so a small hand in a 1280x800 frame (about
             100 px at 0.7 m) is found far more often in 2x3 tiles (each ~557x485 px), at about
             7x the time of the full frame alone (bench/results/hands.md). A hand
@@ -279,7 +296,7 @@ class MediapipeConfig:
     static_image_mode: bool = True
     box_margin: float = 0.1
     center: str = "palm"
-    tiles: Tuple[int, int] = (2, 3)
+    tiles: Tuple = ((2, 3), (3, 4))
     tile_overlap: float = 0.35
     tiles_when: str = "always"
     merge_iou: float = 0.3
@@ -297,10 +314,7 @@ class MediapipeConfig:
             raise ValueError(f"box_margin must be >= 0, got {self.box_margin}")
         if self.center not in ("palm", "box"):
             raise ValueError(f"center must be 'palm' or 'box', got {self.center!r}")
-        tiles = tuple(int(t) for t in self.tiles)
-        if len(tiles) != 2 or min(tiles) < 1:
-            raise ValueError(f"tiles must be (rows, cols) >= 1, got {self.tiles!r}")
-        object.__setattr__(self, "tiles", tiles)
+        object.__setattr__(self, "tiles", tile_grids(self.tiles))
         if self.tiles_when not in ("always", "no_hand"):
             raise ValueError(f"tiles_when must be 'always' or 'no_hand', got {self.tiles_when!r}")
         overlap = check_finite_scalar(self.tile_overlap, "tile_overlap")
@@ -347,6 +361,20 @@ def _cut_by_inner_edge(points: np.ndarray, window, width: int, height: int, edge
                 or (x1 < width and hi[0] > x1 - edge_px) or (y1 < height and hi[1] > y1 - edge_px))
 
 
+def tile_grids(tiles) -> Tuple[Tuple[int, int], ...]:
+    """``tiles`` as a tuple of (rows, cols) grids: one grid ``[r, c]`` or a list of grids
+    ``[[r1, c1], [r2, c2]]``. Raises ValueError unless every grid has rows, cols >= 1."""
+    try:
+        grids = [tiles] if len(tiles) == 2 and all(np.isscalar(t) for t in tiles) else list(tiles)
+        out = tuple((int(g[0]), int(g[1])) for g in grids if len(g) == 2)
+        ok = len(out) == len(grids) and len(out) >= 1 and all(min(g) >= 1 for g in out)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"tiles must be (rows, cols) >= 1 or a list of such grids, got {tiles!r}")
+    return out
+
+
 def tile_windows(width: int, height: int, rows: int, cols: int, overlap: float) -> List[Tuple[int, int, int, int]]:
     """Windows (x0, y0, x1, y1) [px, end exclusive] of a rows x cols grid covering the image, each
     neighbour pair overlapping by ``overlap`` of a window's size."""
@@ -378,7 +406,7 @@ class MediapipeHandDetector(HandDetector):
 
     def __init__(self, config: Optional[MediapipeConfig] = None):
         self.config = config or MediapipeConfig()
-        mp_hands = import_optional("mediapipe.python.solutions.hands", "the mediapipe hand detector backend")
+        mp_hands = import_optional(MEDIAPIPE_HANDS_MODULE, "the mediapipe hand detector backend")
         self._make_solution = lambda: mp_hands.Hands(
             static_image_mode=bool(self.config.static_image_mode),
             max_num_hands=int(self.config.max_num_hands),
@@ -397,8 +425,9 @@ class MediapipeHandDetector(HandDetector):
         height, width = bgr.shape[:2]
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         windows = [(0, 0, width, height)]
-        if self.config.tiles != (1, 1):
-            windows += tile_windows(width, height, *self.config.tiles, self.config.tile_overlap)
+        for rows, cols in self.config.tiles:
+            if (rows, cols) != (1, 1):
+                windows += tile_windows(width, height, rows, cols, self.config.tile_overlap)
         full_frame = self._hands_from(0, rgb, windows[0], width, height)
         if len(windows) == 1 or (full_frame and self.config.tiles_when == "no_hand"):
             return [hand for hand, _ in full_frame]

@@ -142,6 +142,9 @@ class GraspPlanConfig:
     lift_height: lift of the object [m]. place_offset: object displacement (3,) in base [m].
     speed_ratio: fraction (0, 1] of each joint's velocity limit. max_joint_acceleration [rad/s^2].
     max_cartesian_speed: gripper tip speed limit [m/s]. min_phase_duration [s].
+    holding_cartesian_speed: tip speed limit while both grippers hold the object [m/s] (the
+        arms are controlled separately: a stall of one streaming loop changes the gripper
+        distance by about speed x stall, so the coupled moves are slower).
     gripper_hold_duration: how long the arms hold during gripper phases [s].
     trajectory_dt: sample period of the planned trajectories [s].
     cartesian_step / angular_step: waypoint spacing of Cartesian moves [m] / [rad].
@@ -166,6 +169,7 @@ class GraspPlanConfig:
     speed_ratio: float = 0.3
     max_joint_acceleration: float = 1.5
     max_cartesian_speed: float = 0.15
+    holding_cartesian_speed: float = 0.15
     min_phase_duration: float = 0.5
     gripper_hold_duration: float = 0.2
     trajectory_dt: float = 0.05
@@ -192,6 +196,7 @@ class GraspPlanConfig:
         if np.any(self.workspace_min >= self.workspace_max):
             raise ValueError("workspace_min must be below workspace_max on every axis")
         for name in ("approach_height", "lift_height", "max_joint_acceleration", "max_cartesian_speed",
+                     "holding_cartesian_speed",
                      "trajectory_dt", "cartesian_step", "angular_step", "branch_threshold",
                      "holding_distance_tolerance", "holding_rotation_tolerance", "gripper_hold_duration"):
             set_(name, check_positive(getattr(self, name), name))
@@ -519,7 +524,10 @@ class _Planner:
         tips_r = np.array([self.fk("right", q)[:3, 3] for q in PR])
         cart = np.maximum(np.linalg.norm(np.diff(tips_l, axis=0), axis=1),
                           np.linalg.norm(np.diff(tips_r, axis=0), axis=1))
-        times, L, R = time_parameterise(PL, PR, self.limits["left"][2], self.limits["right"][2], cart, self.cfg)
+        cfg = self.cfg
+        if holding and cfg.holding_cartesian_speed < cfg.max_cartesian_speed:
+            cfg = cfg.replace(max_cartesian_speed=cfg.holding_cartesian_speed)
+        times, L, R = time_parameterise(PL, PR, self.limits["left"][2], self.limits["right"][2], cart, cfg)
         return Phase(name, times, L, R, PL, PR, gripper, holding)
 
     # -- checks
@@ -770,8 +778,8 @@ def select_target(target_array, index: int, now: float, max_age_s: float, min_co
 
     Args:
         target_array: the latest GraspTargetArray (or None if none arrived).
-        index: target index, or -1 (AUTO_SELECT): the array's ``selected`` target (Eq. 11), or the
-            only target when there is exactly one.
+        index: target index, or -1 (AUTO_SELECT): the array's ``selected`` target (Eq. 11; the
+            localizer selects a single object itself).
         now: current time [s]; max_age_s: refuse arrays whose header stamp is older [s].
         min_confidence: refuse targets below this confidence (0..1).
 
@@ -791,12 +799,12 @@ def select_target(target_array, index: int, now: float, max_age_s: float, min_co
     if not targets:
         raise PlanError("the latest target array is empty")
     if index < 0:
-        if 0 <= target_array.selected < len(targets):
-            index = target_array.selected
-        elif len(targets) == 1:
-            index = 0
-        else:
-            raise PlanError(f"{len(targets)} targets and none selected (Eq. 11 needs a hand over one)")
+        # the localizer marks the only object T_1 itself (Eq. 11), but not the one left in view
+        # when another object is hidden: that one is not the operator's choice
+        if not 0 <= target_array.selected < len(targets):
+            raise PlanError(f"{len(targets)} target(s) and none selected (Eq. 11: a hand over one of the objects "
+                            "seen since the last selection)")
+        index = target_array.selected
     if index >= len(targets):
         raise PlanError(f"target index {index} out of range ({len(targets)} targets)")
     msg = targets[index]

@@ -302,12 +302,13 @@ def _point(p):
 
 
 def visualization_marker_array(targets: Sequence, stamp, frame_id: str = "base",
-                               approach_length: float = 0.10, ns: str = "dualgrasp"):
+                               approach_length: float = 0.10, ns: str = "dualgrasp", selected: int = -1):
     """visualization_msgs/MarkerArray for rviz: per target the two grasp points (spheres,
     left green, right red), each gripper's approach axis (an arrow coming down onto the grasp
     point along -z of base, the top grasp of the paper), the object outline (a line between the
-    grasp points) and a text label (ids, width, depth). The first marker is a DELETEALL so
-    vanished targets disappear.
+    grasp points) and a text label (ids, width, depth). The selected target (Eq. 11; index
+    ``selected``, -1 none) has a thick yellow outline and "SELECTED" in its label. The first
+    marker is a DELETEALL so vanished targets disappear.
     """
     from visualization_msgs.msg import Marker, MarkerArray
 
@@ -352,8 +353,9 @@ def visualization_marker_array(targets: Sequence, stamp, frame_id: str = "base",
             out.markers.append(axis)
         outline = new(Marker.LINE_STRIP, index, "outline")
         outline.points = [_point(target.left.position), _point(target.right.position)]
-        outline.scale.x = 0.008
-        outline.color = _rgba(0.2, 0.4, 1.0, 0.8)
+        chosen = index == selected
+        outline.scale.x = 0.02 if chosen else 0.008
+        outline.color = _rgba(1.0, 0.85, 0.0, 1.0) if chosen else _rgba(0.2, 0.4, 1.0, 0.8)
         out.markers.append(outline)
         label = new(Marker.TEXT_VIEW_FACING, index, "label")
         mid = 0.5 * (np.asarray(target.left.position, float) + np.asarray(target.right.position, float))
@@ -362,5 +364,7 @@ def visualization_marker_array(targets: Sequence, stamp, frame_id: str = "base",
         label.color = _rgba(1.0, 1.0, 1.0)
         ids = "/".join(str(i) for i in sorted(target.ids))
         label.text = f"T{index} [{ids}] w={target.width * 100:.1f}cm d={target.depth * 100:.1f}cm"
+        if chosen:
+            label.text += " SELECTED"
         out.markers.append(label)
     return out

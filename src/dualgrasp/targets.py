@@ -10,11 +10,16 @@
   is turned; default) or by the paper's pixel rule (the right arm's u is the smaller one).
 * :func:`pixel_box` and :class:`HandSelector`: Eq. 11, the object whose pixel box holds the hand
   centre for k consecutive frames (k = 3 in the paper); a single object is T_1 immediately.
+* :class:`SelectionTracker`: Eq. 11 on two streams (targets at the camera rate, hands at the
+  detector's lower rate): objects are known by their marker ids, so the selection survives a
+  target that is missing from one frame and is reported as an index into each new target list.
 
 Units: base positions [m], pixels [px], stamps and ages [s].
 """
 from __future__ import annotations
 
+import math
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -34,6 +39,7 @@ __all__ = [
     "ASSIGN_MODES",
     "pixel_box",
     "HandSelector",
+    "SelectionTracker",
 ]
 
 ASSIGN_MODES = ("base_y", "pixel")
@@ -396,3 +402,160 @@ class HandSelector:
         self.reason = f"hand on object {idx}: {self.count}/{self.k} frames"
         self.selected = None
         return None
+
+
+class SelectionTracker:
+    """Eq. 11 across the target stream and the hand stream, objects keyed by their marker ids.
+
+    The localizer calls :meth:`update_targets` with every target list it publishes (ids and
+    Eq. 11 boxes of one image) and :meth:`update_hands` with every hand-detector frame;
+    :meth:`selected_index` maps the selection onto a target list.
+
+    * An object stays known for ``forget_after_s`` after it was last seen, so a frame that misses
+      a marker neither drops the object nor shifts the other objects' indices. When the set of
+      known objects changes the hand count restarts (the boxes it was counted against changed);
+      a latched selection survives as long as its object is known.
+    * T_1 (one object, no hand needed) applies only while at most one object has been known
+      since the last :meth:`reset`: when one of two objects is hidden, the other is not taken
+      for the operator's choice.
+    * Hand frames stamped before the last reset (still in flight) are ignored; a target stamp
+      that jumps back by more than ``forget_after_s`` (a bag loop, a simulation restart) clears
+      the objects.
+
+    Args:
+        k: consecutive hand frames on one object (Eq. 11; the paper's 3).
+        max_age_s: hand frames older than this when they arrive are ignored [s].
+        box_margin_px: the boxes are grown by this on every side [px] (0 = the paper's box).
+        latch: keep the selection until :meth:`reset` (the paper selects once, then grasps);
+            False: a miss drops it.
+        forget_after_s: an object unseen this long is no longer a candidate [s].
+    """
+
+    def __init__(self, k: int = 3, max_age_s: float = 0.5, box_margin_px: float = 0.0, latch: bool = True,
+                 forget_after_s: float = 1.0):
+        self.selector = HandSelector(k=k, max_age_s=max_age_s, latch=False)
+        self.latch = bool(latch)
+        margin = check_finite_scalar(box_margin_px, "box_margin_px")
+        if margin < 0:
+            raise ValueError(f"box_margin_px must be >= 0, got {margin}")
+        self.box_margin_px = margin
+        self.forget_after_s = check_positive(forget_after_s, "forget_after_s")
+        self._objects: Dict[Tuple[int, ...], Tuple[np.ndarray, float]] = {}  # ids -> (box, last seen)
+        self._order: List[Tuple[int, ...]] = []
+        self._selected: Optional[Tuple[int, ...]] = None
+        self._most_known = 0
+        self._cutoff = -math.inf
+        self._reason = "no frame yet"
+
+    @property
+    def k(self) -> int:
+        return self.selector.k
+
+    @property
+    def count(self) -> int:
+        """Consecutive hand frames on the current candidate."""
+        return self.selector.count
+
+    @property
+    def reason(self) -> str:
+        """Why nothing is selected (or how the selection was made), objects named by their ids."""
+        return self._reason
+
+    @property
+    def selected_ids(self) -> Optional[Tuple[int, ...]]:
+        """Marker ids of the object chosen by the hand, or None (see :meth:`selected_index` for T_1)."""
+        return self._selected
+
+    @property
+    def candidate_ids(self) -> Optional[Tuple[int, ...]]:
+        idx = self.selector.candidate
+        return self._order[idx] if idx is not None and idx < len(self._order) else None
+
+    def known_objects(self) -> List[Tuple[int, ...]]:
+        return list(self._order)
+
+    def reset(self, reason: str = "selection reset", stamp: Optional[float] = None) -> None:
+        """Forget the count and the selection (the known objects stay); hand frames stamped
+        before ``stamp`` [s] (default: none) are ignored from now on."""
+        self.selector.reset()
+        self._selected = None
+        self._most_known = len(self._order)
+        if stamp is not None:
+            self._cutoff = check_finite_scalar(stamp, "stamp")
+        self._reason = reason
+
+    def clear(self, reason: str = "no objects") -> None:
+        """Forget the objects too (the targets were cleared)."""
+        self._objects.clear()
+        self._order = []
+        self.reset(reason)
+
+    def _named(self, text: str) -> str:
+        """HandSelector's reason with object indices replaced by marker ids."""
+        order = list(self._order)
+        text = re.sub(r"object (\d+)", lambda m: f"object {list(order[int(m.group(1))])}"
+                      if int(m.group(1)) < len(order) else m.group(0), text)
+        return re.sub(r"boxes \[([0-9, ]+)\]", lambda m: "boxes of " + ", ".join(
+            str(list(order[int(i)])) for i in m.group(1).split(",") if int(i) < len(order)), text)
+
+    def _refresh(self, stamp: float) -> None:
+        alive = {ids: v for ids, v in self._objects.items() if stamp - v[1] <= self.forget_after_s}
+        order = sorted(alive)
+        if order != self._order:
+            self.selector.reset()
+            if self._selected is not None and self._selected not in alive:
+                self._selected = None
+                self._reason = "the selected object is no longer seen: selection dropped"
+            else:
+                self._reason = "the objects in view changed: count restarted"
+        self._objects, self._order = alive, order
+        self._most_known = max(self._most_known, len(order))
+
+    def update_targets(self, stamp: float, marker_ids: Sequence[Sequence[int]], boxes) -> None:
+        """One published target list: marker ids per target and Eq. 11 boxes (N, 4) [px] of the
+        image at ``stamp`` [s]."""
+        stamp = check_finite_scalar(stamp, "stamp")
+        B = check_finite_array(boxes, "boxes").reshape(-1, 4) if len(marker_ids) else np.zeros((0, 4))
+        if len(B) != len(marker_ids):
+            raise ValueError(f"{len(marker_ids)} targets but {len(B)} boxes")
+        if self._objects and stamp < max(v[1] for v in self._objects.values()) - self.forget_after_s:
+            self.clear("target stamps jumped back: objects forgotten")
+            self._cutoff = -math.inf
+        for ids, box in zip(marker_ids, B):
+            self._objects[tuple(sorted(int(i) for i in ids))] = (box, stamp)
+        self._refresh(stamp)
+
+    def update_hands(self, stamp: float, hand_centres, now: Optional[float] = None) -> Optional[Tuple[int, ...]]:
+        """One hand-detector frame (centres (M, 2) [px], M may be 0) at image ``stamp`` [s];
+        ``now`` [s] for the staleness check. Returns the selected object's ids or None."""
+        stamp = check_finite_scalar(stamp, "stamp")
+        if stamp < self._cutoff:
+            self._reason = "hand frame from before the last reset: ignored"
+            return self._selected
+        if self.latch and self._selected is not None:
+            self._reason = f"selection latched on object {list(self._selected)}"
+            return self._selected
+        m = self.box_margin_px
+        boxes = np.array([self._objects[ids][0] + [-m, -m, m, m] for ids in self._order]).reshape(-1, 4)
+        if len(boxes) == 1 and self._most_known > 1:
+            # one of several objects hidden: the HandSelector would take the visible one as T_1
+            self.selector.reset()
+            self._reason = "only one of the objects seen since the reset is in view: no selection"
+            return self._selected if self.latch else None
+        idx = self.selector.update(stamp, hand_centres, boxes, now=now)
+        self._reason = self._named(self.selector.reason)
+        if idx is not None:
+            self._selected = self._order[idx]
+        elif not self.latch and not self.selector.reason.endswith("ignored"):
+            self._selected = None
+        return self._selected
+
+    def selected_index(self, marker_ids: Sequence[Sequence[int]]) -> int:
+        """Index of the selected object in a target list (ids per target), -1 if none is selected
+        or it is not in this list. A list of one target is T_1 (Eq. 11) while no other object has
+        been known since the last reset."""
+        keys = [tuple(sorted(int(i) for i in ids)) for ids in marker_ids]
+        if len(keys) == 1 and self._most_known <= 1 and len(self._order) <= 1:
+            return 0
+        sel = self._selected
+        return keys.index(sel) if sel is not None and sel in keys else -1

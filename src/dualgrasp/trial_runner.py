@@ -6,7 +6,7 @@ The workcell is launch/sim.launch (sim_world, perception, controllers, mock Baxt
 2. the world is reset to the trial's scene, table distance, lighting and object poses
    (``/sim_world/*`` params, then ``/dualgrasp/sim/reset``, which returns its ROS stamp);
 3. first trial of a set of ten: ``/dualgrasp/acquire_depth`` (paper: depth acquired once per set,
-   reused for the other nine);
+   reused for the other nine), with the depth model of the trial's lighting (``depth_models``);
 4. wait for fresh targets: ``window`` messages on ``/dualgrasp/targets`` stamped after the reset
    (the localizer averages positions over its last ``position_window`` frames, so older frames
    would still hold the previous pose);
@@ -56,7 +56,8 @@ class RunnerTimeouts:
     reset: float = 15.0         # /dualgrasp/sim/reset answers
     acquire: float = 25.0       # /dualgrasp/acquire_depth answers
     targets: float = 30.0       # fresh targets after a reset
-    selection: float = 15.0     # a hand selection (Eq. 11) appears in the targets
+    selection: float = 45.0     # a hand selection (Eq. 11) appears in the targets (3 hand frames of up
+                                # to ~4 s each on a loaded machine, after the first one in flight)
     grasp: float = 150.0        # the grasp action's result
     move_to_start: float = 60.0
 
@@ -130,11 +131,14 @@ class WorkcellClient:
         self.judge_srv = rospy.ServiceProxy("/dualgrasp/sim/judge", Trigger)
         self.acquire_srv = rospy.ServiceProxy("/dualgrasp/acquire_depth", Trigger)
         self.start_srv = rospy.ServiceProxy("/dualgrasp/move_to_start", Trigger)
+        self.reset_selection_srv = rospy.ServiceProxy("/dualgrasp/reset_selection", Trigger)
         self.client = actionlib.SimpleActionClient("/dualgrasp/grasp", GraspObjectAction)
         self.last_depth_message = ""
         self.needs_start = False
         #: optional hook called as before_grasp(trial, targets_msg, truth) just before the goal is sent
         self.before_grasp = None
+        #: {lighting preset: depth model file}: set on the localizer before each acquisition
+        self.depth_models: Dict[str, str] = {}
 
     # ------------------------------------------------------------------ plumbing
     def _on_targets(self, msg):
@@ -165,7 +169,7 @@ class WorkcellClient:
     def wait_until_ready(self) -> None:
         """Wait for every service and the action server. Raises WaitTimeout."""
         deadline = time.monotonic() + self.t.services
-        for srv in (self.reset_srv, self.judge_srv, self.acquire_srv, self.start_srv):
+        for srv in (self.reset_srv, self.judge_srv, self.acquire_srv, self.start_srv, self.reset_selection_srv):
             left = max(0.5, deadline - time.monotonic())
             try:
                 srv.wait_for_service(timeout=left)
@@ -221,6 +225,8 @@ class WorkcellClient:
         resp = self._call(self.reset_srv, self.t.reset, "sim reset")
         if not resp.success:
             raise ValueError(resp.message)
+        # a new scene is a new Eq. 11 selection (the controller resets it only after a grasp)
+        self._call(self.reset_selection_srv, self.t.reset, "reset_selection")
         return float(json.loads(resp.message)["stamp"])
 
     def acquire_depth(self) -> str:
@@ -318,6 +324,9 @@ class WorkcellClient:
                                       else self.scene_dir / trial.scene)
         stamp = self.reset(scene, trial.below_camera, trial.lighting, trial.objects)
         if trial.acquire_depth:
+            model = self.depth_models.get(trial.lighting)
+            if model:  # the localizer re-reads its model file at each acquisition
+                rospy.set_param("/target_localizer/depth_model_file", model)
             # frames of the previous scene (another table height, other markers) must not enter
             # the Eq. 1 sample or fix Eq. 3's marker set
             self.fresh_marker_frames(stamp, 3, self.t.targets)

@@ -190,8 +190,9 @@ def table2_trials(seed: int = 0, per_set: int = 10, rows: Optional[Sequence[str]
 
 
 def protocol_trials(table: str = "all", seed: int = 0, per_set: int = 10,
-                    rows: Optional[Sequence[str]] = None) -> List[Trial]:
-    """The trials of ``table`` ('1', '2' or 'all'), optionally only the named rows."""
+                    rows: Optional[Sequence[str]] = None, table2_per_set: Optional[int] = None) -> List[Trial]:
+    """The trials of ``table`` ('1', '2' or 'all'), optionally only the named rows;
+    ``table2_per_set`` trials per Table 2 row (default ``per_set``)."""
     table = str(table)
     if table not in ("1", "2", "all"):
         raise ValueError(f"table must be '1', '2' or 'all', got {table!r}")
@@ -203,7 +204,7 @@ def protocol_trials(table: str = "all", seed: int = 0, per_set: int = 10,
     if table in ("2", "all"):
         r2 = None if rows is None else [r for r in rows if r in TABLE2_ROWS]
         if r2 is None or r2:
-            out += table2_trials(seed, per_set, r2)
+            out += table2_trials(seed, per_set if table2_per_set is None else table2_per_set, r2)
     if rows is not None:
         unknown = set(rows) - set(TABLE1_ROWS) - set(TABLE2_ROWS)
         if unknown:

@@ -55,7 +55,7 @@ def target_array(target=DEFAULT_TARGET, stamp=None, confidence=1.0, left_id=0, r
         out.orientation.x, out.orientation.y, out.orientation.z, out.orientation.w = q
         return out
 
-    msg = GraspTargetArray(mode="improved", selected=-1)
+    msg = GraspTargetArray(mode="improved", selected=0)  # one object: T_1, as the localizer marks it
     msg.header.frame_id = "base"
     msg.header.stamp = stamp if stamp is not None else rospy.Time.now()
     t = GraspTarget(index=0, marker_ids=sorted({left_id, right_id}), left_id=left_id, right_id=right_id,

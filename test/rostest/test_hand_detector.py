@@ -9,7 +9,7 @@ import rospy
 import rostest
 from sensor_msgs.msg import Image
 
-from dualgrasp.hands import BackendUnavailable, import_optional
+from dualgrasp.hands import mediapipe_available
 from dualgrasp.msg import GraspTarget, GraspTargetArray, HandDetectionArray
 from dualgrasp.ros_conv import numpy_to_image
 from dualgrasp.waiting import wait_for
@@ -19,13 +19,6 @@ PHOTO_TRUE_CENTER = (229.4, 251.0)   # skin-mask centroid (see test/unit/test_ha
 IMAGE_RATE_HZ = 10.0                 # the stream; the node is set to 4 Hz
 QUIET_S = 1.5                        # long enough for 6 of the node's ticks to pass unused
 
-
-def mediapipe_available():
-    try:
-        import_optional("mediapipe.python.solutions.hands", "test")
-        return True
-    except BackendUnavailable:
-        return False
 
 
 class HandDetectorNode(unittest.TestCase):

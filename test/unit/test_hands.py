@@ -447,3 +447,19 @@ def test_mediapipe_sees_no_hand_in_rendered_scene_without_one(mediapipe_detector
     image, truth = render_scene("table2_NL3")
     assert truth is None
     assert mediapipe_detector.detect(image) == []
+
+
+def test_tile_grids_accepts_one_grid_or_several():
+    from dualgrasp.hands import tile_grids
+    assert tile_grids([2, 3]) == ((2, 3),)
+    assert tile_grids([[2, 3], [3, 4]]) == ((2, 3), (3, 4))
+    assert MediapipeConfig(tiles=[[1, 1], [2, 2]]).tiles == ((1, 1), (2, 2))
+    for bad in ([], [2], [[2, 3], [0, 1]], "ab", [[2, 3, 4]]):
+        with pytest.raises(ValueError, match="tiles"):
+            MediapipeConfig(tiles=bad)
+
+
+def test_mediapipe_available_is_false_without_the_module(monkeypatch):
+    from dualgrasp.hands import MEDIAPIPE_HANDS_MODULE, mediapipe_available
+    monkeypatch.setitem(sys.modules, MEDIAPIPE_HANDS_MODULE, None)
+    assert mediapipe_available() is False

@@ -323,7 +323,7 @@ def _array(stamp=100.0, n=1, selected=-1, **target_fields):
 
 
 def test_select_target():
-    msg, target = P.select_target(_array(), -1, now=101.0, max_age_s=5.0, min_confidence=0.5)
+    msg, target = P.select_target(_array(selected=0), -1, now=101.0, max_age_s=5.0, min_confidence=0.5)
     np.testing.assert_allclose(target.left_position, [0.7, 0.15, -0.07])
     assert P.select_target(_array(n=3, selected=2), -1, 101.0, 5.0, 0.5)[0] is not None
     assert P.select_target(_array(n=3), 1, 101.0, 5.0, 0.5)[0] is not None
@@ -334,12 +334,13 @@ def test_select_target():
     (_array(stamp=90.0), -1, "stale"),
     (_array(n=0), -1, "empty"),
     (_array(n=2), -1, "none selected"),
+    (_array(n=1), -1, "none selected"),       # one object left in view is not a selection
     (_array(n=2), 5, "out of range"),
-    (_array(confidence=0.3), -1, "confidence"),
-    (_array(confidence=float("nan")), -1, "confidence"),
-    (_array(left_id=2, right_id=2), -1, "marker ids"),
-    (_array(left_id=-1), -1, "marker ids"),
-    (_array(left=_pose([np.nan, 0, 0])), -1, "implausible"),
+    (_array(confidence=0.3), 0, "confidence"),
+    (_array(confidence=float("nan")), 0, "confidence"),
+    (_array(left_id=2, right_id=2), 0, "marker ids"),
+    (_array(left_id=-1), 0, "marker ids"),
+    (_array(left=_pose([np.nan, 0, 0])), 0, "implausible"),
 ])
 def test_select_target_refusals(array, index, match):
     with pytest.raises(P.PlanError, match=match):
@@ -357,3 +358,24 @@ def test_reverse_and_hold_phase(plan):
     np.testing.assert_array_equal(h.left[0], h.left[-1])
     with pytest.raises(ValueError, match="gripper"):
         P.hold_phase("h", descend.left[-1], descend.right[-1], "squeeze", 0.2)
+
+
+def test_holding_phases_keep_the_holding_cartesian_speed(model, cfg, target):
+    """While both grippers hold the object the tips move at most holding_cartesian_speed; the
+    other phases keep max_cartesian_speed."""
+    slow = cfg.replace(max_cartesian_speed=0.15, holding_cartesian_speed=0.05)
+    fast = cfg.replace(max_cartesian_speed=0.15, holding_cartesian_speed=0.15)
+    p_slow = P.plan_grasp(target, model, slow.start_left, slow.start_right, slow)
+    p_fast = P.plan_grasp(target, model, fast.start_left, fast.start_right, fast)
+    for ph in p_slow.phases:
+        if len(ph.times) < 2:
+            continue
+        for side, Q in (("left", ph.left), ("right", ph.right)):
+            tips = _tips(model, side, Q)[:, :3, 3]
+            speed = np.linalg.norm(np.diff(tips, axis=0), axis=1) / np.diff(ph.times)
+            limit = 0.05 if ph.holding else 0.15
+            assert speed.max() <= limit * 1.05, (ph.name, side, speed.max())
+    assert p_slow.phase("lift").duration > 2.0 * p_fast.phase("lift").duration
+    assert p_slow.phase("approach").duration == pytest.approx(p_fast.phase("approach").duration)
+    with pytest.raises(ValueError):
+        cfg.replace(holding_cartesian_speed=0.0)

@@ -261,3 +261,128 @@ def test_shipped_markers_yaml_objects_parse():
     data = yaml.safe_load((Path(__file__).resolve().parents[2] / "config" / "markers.yaml").read_text())
     assert "objects" in data
     assert objects_from_config(data["objects"]) == []    # default: the paper's ascending-id rule
+
+
+# ---------------------------------------------------------------------------- SelectionTracker
+from dualgrasp.targets import SelectionTracker  # noqa: E402
+
+IDS2 = [(0, 1), (2, 3)]
+BOXES2 = np.array([[100.0, 100.0, 300.0, 120.0], [100.0, 400.0, 300.0, 420.0]])
+OVER_B = [(200.0, 440.0)]   # 20 px below object (2, 3)'s box: inside only with the margin
+
+
+def tracker_with_two(margin=30.0, k=3):
+    tr = SelectionTracker(k=k, max_age_s=1.0, box_margin_px=margin)
+    tr.update_targets(0.0, IDS2, BOXES2)
+    return tr
+
+
+def test_tracker_selects_after_exactly_k_hand_frames_with_the_margin():
+    tr = tracker_with_two()
+    for n, t in enumerate((0.1, 0.2), start=1):
+        assert tr.update_hands(t, OVER_B) is None and tr.count == n
+        assert tr.selected_index(IDS2) == -1
+    assert tr.update_hands(0.3, OVER_B) == (2, 3)
+    assert tr.selected_index(IDS2) == 1
+    assert tr.selected_index([(2, 3)]) == 0          # the other object missing from a frame
+    assert tr.selected_index([(0, 1)]) == -1         # the selected one missing
+
+
+def test_tracker_without_margin_is_the_papers_box():
+    tr = tracker_with_two(margin=0.0)
+    for t in (0.1, 0.2, 0.3, 0.4):
+        assert tr.update_hands(t, OVER_B) is None
+    assert "no object box" in tr.reason
+
+
+def test_tracker_miss_restarts_the_count():
+    tr = tracker_with_two()
+    tr.update_hands(0.1, OVER_B)
+    tr.update_hands(0.2, OVER_B)
+    assert tr.update_hands(0.3, []) is None and tr.count == 0 and "no hand" in tr.reason
+    tr.update_hands(0.4, OVER_B)
+    assert tr.update_hands(0.5, OVER_B) is None and tr.count == 2
+    assert tr.update_hands(0.6, OVER_B) == (2, 3)
+
+
+def test_tracker_keeps_objects_over_a_missing_frame_and_restarts_when_the_set_changes():
+    tr = tracker_with_two()
+    tr.update_hands(0.1, OVER_B)
+    tr.update_targets(0.15, [(2, 3)], BOXES2[1:])    # (0, 1) missing for one frame: still known
+    tr.update_hands(0.2, OVER_B)
+    assert tr.count == 2
+    tr.update_targets(1.5, [(2, 3)], BOXES2[1:])     # (0, 1) unseen > 1 s: forgotten, count restarts
+    assert tr.count == 0 and "changed" in tr.reason
+    # two objects were seen since the reset: the one left is not the operator's choice (no T_1)
+    assert tr.selected_index([(2, 3)]) == -1
+    assert tr.update_hands(1.6, OVER_B) is None and "only one of the objects" in tr.reason
+    tr.reset(stamp=1.6)
+    assert tr.selected_index([(2, 3)]) == 0          # after a reset, one object in view is T_1
+
+
+def test_tracker_never_hands_a_hidden_selection_to_the_other_object():
+    tr = tracker_with_two(k=1)
+    assert tr.update_hands(0.1, OVER_B) == (2, 3)
+    tr.update_targets(0.5, [(0, 1)], BOXES2[:1])      # the selected object hidden briefly
+    assert tr.selected_ids == (2, 3) and tr.selected_index([(0, 1)]) == -1
+    tr.update_targets(1.5, [(0, 1)], BOXES2[:1])      # hidden > forget_after_s: the selection is dropped
+    assert tr.selected_ids is None and "no longer seen" in tr.reason
+    assert tr.selected_index([(0, 1)]) == -1
+
+
+def test_tracker_latched_selection_survives_another_object_leaving():
+    tr = tracker_with_two(k=1)
+    tr.update_hands(0.1, OVER_B)
+    tr.update_targets(1.5, [(2, 3)], BOXES2[1:])      # (0, 1) forgotten
+    assert tr.selected_ids == (2, 3) and tr.selected_index([(2, 3)]) == 0
+
+
+def test_tracker_without_latch_drops_the_selection_on_a_miss():
+    tr = SelectionTracker(k=1, max_age_s=1.0, box_margin_px=30.0, latch=False)
+    tr.update_targets(0.0, IDS2, BOXES2)
+    assert tr.update_hands(0.1, OVER_B) == (2, 3)
+    assert tr.update_hands(0.2, []) is None and tr.selected_index(IDS2) == -1
+
+
+def test_tracker_ignores_hand_frames_from_before_a_reset_and_time_jumps():
+    tr = tracker_with_two(k=1)
+    tr.reset(stamp=5.0)
+    assert tr.update_hands(4.9, OVER_B) is None and "before the last reset" in tr.reason
+    assert tr.update_hands(5.1, OVER_B) == (2, 3)
+    tr.update_targets(5.2, IDS2, BOXES2)
+    tr.update_targets(0.0, [(0, 1)], BOXES2[:1])      # stamps jumped back (bag loop): objects cleared
+    assert tr.known_objects() == [(0, 1)] and tr.selected_ids is None
+    tr.update_targets(0.1, IDS2, BOXES2)
+    assert tr.update_hands(0.2, OVER_B) == (2, 3)     # the old reset's cutoff went with the clock
+
+
+def test_tracker_single_object_is_selected_without_a_hand_and_reset_and_clear():
+    tr = SelectionTracker(k=3)
+    tr.update_targets(0.0, [(0, 1)], BOXES2[:1])
+    assert tr.selected_index([(0, 1)]) == 0
+    tr = tracker_with_two(k=1)
+    assert tr.update_hands(0.1, OVER_B) == (2, 3)
+    assert tr.update_hands(0.2, []) == (2, 3)        # latched
+    tr.reset()
+    assert tr.selected_ids is None and tr.selected_index(IDS2) == -1
+    tr.clear()
+    assert tr.update_hands(0.3, OVER_B) is None and tr.reason == "no objects"
+
+
+def test_tracker_ignores_stale_hand_frames_and_rejects_bad_input():
+    tr = tracker_with_two()
+    assert tr.update_hands(0.1, OVER_B, now=5.0) is None and tr.count == 0 and "stale" in tr.reason
+    with pytest.raises(ValueError):
+        tr.update_targets(0.0, IDS2, BOXES2[:1])
+    with pytest.raises(ValueError):
+        SelectionTracker(box_margin_px=-1.0)
+    with pytest.raises(ValueError):
+        tr.update_hands(float("nan"), OVER_B)
+
+
+def test_tracker_reason_names_objects_by_their_marker_ids():
+    tr = tracker_with_two()
+    tr.update_hands(0.1, OVER_B)
+    assert tr.reason == "hand on object [2, 3]: 1/3 frames"
+    tr.update_hands(0.2, [(200.0, 110.0), (200.0, 410.0)])
+    assert "ambiguous" in tr.reason and "[0, 1]" in tr.reason and "[2, 3]" in tr.reason

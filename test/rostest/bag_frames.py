@@ -1,0 +1,73 @@
+"""Helpers for rostest nodes: scene bags from make_scene_bag, replayed one frame at a time with
+fresh stamps (so the nodes' staleness checks see live data)."""
+import pathlib
+import subprocess
+import sys
+
+import rosbag
+import rospy
+from sensor_msgs.msg import CameraInfo, Image
+from tf2_msgs.msg import TFMessage
+
+from dualgrasp.pipeline import CONFIG_DIR
+
+SCRIPTS = CONFIG_DIR.parent / "scripts"
+CAMERA = "/cameras/left_hand_camera"
+
+
+def make_scene_bag(scene: pathlib.Path, bag: pathlib.Path, frames: int = 3, variant: str = "") -> pathlib.Path:
+    """Render ``scene`` into ``bag`` (make_scene_bag); raises AssertionError with its output."""
+    cmd = [sys.executable, str(SCRIPTS / "make_scene_bag"), str(scene), str(bag), "--frames", str(frames)]
+    if variant:
+        cmd += ["--variant", variant]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=120)
+    assert proc.returncode == 0, proc.stdout.decode()[-2000:]
+    return bag
+
+
+class Frames:
+    """The messages of one bag, frame by frame, cycling."""
+
+    def __init__(self, path):
+        self.static, self.tf, self.info, self.images = None, [], [], []
+        with rosbag.Bag(str(path)) as bag:
+            for topic, msg, _ in bag.read_messages():
+                if topic == "/tf_static":
+                    self.static = msg
+                elif topic == "/tf":
+                    self.tf.append(msg)
+                elif topic.endswith("camera_info"):
+                    self.info.append(msg)
+                elif topic.endswith("image"):
+                    self.images.append(msg)
+        self.k = 0
+
+    def next(self):
+        i = self.k % len(self.images)
+        self.k += 1
+        return self.tf[i % len(self.tf)], self.info[i % len(self.info)], self.images[i]
+
+
+class FrameSender:
+    """Publishes bag frames on Baxter's hand camera topics and /tf, stamped now."""
+
+    def __init__(self):
+        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=10)
+        self.static_pub = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
+        self.info_pub = rospy.Publisher(CAMERA + "/camera_info", CameraInfo, queue_size=1)
+        self.image_pub = rospy.Publisher(CAMERA + "/image", Image, queue_size=1)
+
+    def send(self, frames: Frames) -> float:
+        """Publish the next frame of ``frames``; returns its stamp [s] (rounded to 1 us)."""
+        if frames.static is not None:
+            self.static_pub.publish(frames.static)
+        tf, info, image = frames.next()
+        stamp = rospy.Time.now()
+        for t in tf.transforms:
+            t.header.stamp = stamp
+        info.header.stamp = image.header.stamp = stamp
+        self.tf_pub.publish(tf)
+        rospy.sleep(0.05)  # the transforms are in the localizer's buffer before the markers arrive
+        self.info_pub.publish(info)
+        self.image_pub.publish(image)
+        return round(stamp.to_sec(), 6)
