@@ -49,7 +49,8 @@ CONFIGS = [  # (label, mediapipe section); the default is config/hands.yaml's
     ("default, tiles only if no hand", {"tiles_when": "no_hand"}),
 ]
 #: config/hands.yaml's mediapipe section: what the node runs; each CONFIGS entry changes it
-NODE_DEFAULTS = yaml.safe_load((ROOT / "config" / "hands.yaml").read_text())["mediapipe"]
+NODE_DEFAULTS = {**yaml.safe_load((ROOT / "config" / "hands.yaml").read_text())["mediapipe"],
+                 "static_image_mode": True}   # the benchmark's frames are independent placements
 CUTOUT_LONG_SIDE_PX = 320   # data/hand/hand_rgba.png
 
 

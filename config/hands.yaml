@@ -12,7 +12,9 @@ mediapipe:
   max_num_hands: 2
   min_detection_confidence: 0.4 # palm detector threshold
   min_tracking_confidence: 0.5
-  static_image_mode: true       # every frame detected afresh (independent frames for Eq. 11's count)
+  static_image_mode: false      # track between frames (per tile): over a skin-coloured object the palm detector
+                                # finds a small hand in only some frames, the landmark tracker keeps it (and
+                                # drops it when the hand leaves); true: every frame detected afresh
   box_margin: 0.1               # box = landmarks' extent + 10 % on each side
   center: palm                  # "palm": mean of wrist + 4 MCP landmarks; "box": box centre
   tiles: [[2, 3], [3, 4]]       # full frame, then 2 x 3 and 3 x 4 overlapping tiles (rows x cols): small hands

@@ -283,7 +283,8 @@ class PipelineConfig:
             paper mode, ``sigma_clip`` otherwise.
         required_ids: Eq. 3's marker set: a frame counts only when all are seen. Empty: the ids
             of the configured objects, or else the markers of the first frame with at least
-            ``min_markers`` markers.
+            ``min_markers`` markers, grown (and the sample restarted) when a later frame of the
+            acquisition shows more.
         min_markers: see required_ids.
         position_window: per-marker positions are averaged over up to this many recent frames
             (reset when the camera moves); 1 = the current frame only.
@@ -771,6 +772,12 @@ class Localizer:
         if self.required_ids is None and len(markers) >= self.config.min_markers:
             # Eq. 3's parameter vector M: fixed by the first frame that shows the scene's markers.
             self.required_ids = tuple(sorted(markers))
+        elif (not self._required_fixed and self.depth is None and self.required_ids is not None
+              and not set(markers) <= set(self.required_ids)):
+            # a marker the first frames missed (glare, an edge of the view) is part of the scene:
+            # M grows and the sample starts again, so no object is left unpaired for the whole set
+            self.required_ids = tuple(sorted(set(self.required_ids) | set(markers)))
+            self._accumulator, self._accumulator_pending, self._buffer = None, True, []
         self._ensure_accumulator()
         required = self.required_ids or ()
         missing = tuple(i for i in required if i not in markers)

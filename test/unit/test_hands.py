@@ -324,7 +324,10 @@ def shipped_config():
 
 @pytest.fixture(scope="module")
 def mediapipe_detector():
-    with make_hand_detector(dict(shipped_config(), backend="mediapipe")) as det:
+    # the tests' images are independent: no tracking state from one test's image into the next
+    config = shipped_config()
+    config["mediapipe"] = {**config.get("mediapipe", {}), "static_image_mode": True}
+    with make_hand_detector(dict(config, backend="mediapipe")) as det:
         yield det
 
 
@@ -463,3 +466,18 @@ def test_mediapipe_available_is_false_without_the_module(monkeypatch):
     from dualgrasp.hands import MEDIAPIPE_HANDS_MODULE, mediapipe_available
     monkeypatch.setitem(sys.modules, MEDIAPIPE_HANDS_MODULE, None)
     assert mediapipe_available() is False
+
+
+@needs_mediapipe
+def test_shipped_tracking_config_keeps_the_hand_and_drops_it_when_it_leaves():
+    """config/hands.yaml tracks between frames: the hand over the bar stays found frame after
+    frame, a frame without it reports none (Eq. 11's count must reset) and it is found again."""
+    with_hand, truth = render_scene("table2_NL4", None)
+    without, _ = render_scene("table2_NL4", {"hand": None})
+    with make_hand_detector(dict(shipped_config(), backend="mediapipe")) as det:
+        assert det.config.static_image_mode is False
+        for image, expected in ((with_hand, 1), (with_hand, 1), (without, 0), (with_hand, 1)):
+            hands = det.detect(image)
+            assert len(hands) == expected
+            if expected:
+                assert hands[0].contains(truth["center_px"])

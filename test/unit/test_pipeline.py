@@ -160,6 +160,26 @@ def test_eq3_frames_missing_a_marker_do_not_count():
     assert loc.add_frame(full, T).status == "acquired"
 
 
+def test_eq3_marker_set_grows_when_a_later_acquisition_frame_shows_more():
+    """A marker missed by the first frames (glare) joins M and the sample restarts: the object it
+    belongs to is paired once the depth is acquired."""
+    T = camera_pose(0.5)
+    two = {**BAR, 2: ((0.60, 0.30, TABLE_Z), 0.3), 3: ((0.60, 0.10, TABLE_Z), 0.3)}
+    loc = Localizer(PipelineConfig(mode="improved", n_frames=3), identity())
+    without_3 = make_frame(T, {i: two[i] for i in (0, 1, 2)})
+    assert loc.add_frame(without_3, T).status == "acquiring"
+    assert loc.add_frame(without_3, T).status == "acquiring" and loc.acquisition_count == 2
+    assert loc.add_frame(make_frame(T, two), T).status == "acquiring"
+    assert loc.required_ids == (0, 1, 2, 3) and loc.acquisition_count == 1   # restarted with id 3
+    assert loc.add_frame(without_3, T).status == "acquiring" and loc.acquisition_count == 1
+    out = run(loc, [(make_frame(T, two), T)] * 2)
+    assert out.status == "acquired"
+    assert sorted(tuple(sorted(t.ids)) for t in out.result.targets) == [(0, 1), (2, 3)]
+    # after the acquisition a new marker does not change M (no silent re-acquisition)
+    out = loc.add_frame(make_frame(T, {**two, 4: ((0.65, 0.20, TABLE_Z), 0.3)}), T)
+    assert loc.required_ids == (0, 1, 2, 3) and out.status == "ok"
+
+
 def test_after_acquisition_incomplete_frames_and_missing_tf_give_no_targets():
     T = camera_pose(0.5)
     loc = Localizer(PipelineConfig(mode="improved", n_frames=1, min_markers=2), identity())
