@@ -1,6 +1,9 @@
 #!/usr/bin/python3
 """Hand detection benchmark: time per 1280x800 frame and detection rate, on one CPU core.
 
+Sets: the Table 2 trial view with the targets' boxes as search regions (region windows against
+fixed tiles); the simulated camera's Table 2 scene and a synthetic table without regions (tiles).
+
 Frames: the real hand photograph's cut-out (data/hand/hand_rgba.png, from Debian opencv-doc's
 handSrc.jpg) at the size a 0.18 m hand has at a random camera distance of 0.3-0.7 m (fx 403 px:
 242-104 px), random position and in-image rotation, (a) in the simulated camera's Table 2 scene
@@ -36,22 +39,33 @@ import yaml  # noqa: E402
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "test" / "unit"))
 from dualgrasp import hands as hd  # noqa: E402
-from test_hands import FX_PX, HAND_CUTOUT, HAND_LENGTH_M, paste_hand, textured_table  # noqa: E402
+from test_hands import FX_PX, HAND_CUTOUT, HAND_LENGTH_M, paste_hand, textured_table, trial_view  # noqa: E402
 
-CONFIGS = [  # (label, mediapipe section); the default is config/hands.yaml's
+CONFIGS = [  # (label, mediapipe section changes to config/hands.yaml's); no search regions in these sets
     ("full frame, full models", {"model_complexity": 1, "min_detection_confidence": 0.5, "tiles": [1, 1]}),
     ("full frame, lite models", {"model_complexity": 0, "tiles": [1, 1]}),
-    ("frame + 2x2 tiles, lite", {"model_complexity": 0, "tiles": [2, 2], "tile_overlap": 0.25}),
-    ("frame + 2x3 tiles, full", {"model_complexity": 1, "min_detection_confidence": 0.5, "tiles": [2, 3]}),
-    ("frame + 2x3 tiles, lite", {"tiles": [2, 3]}),
-    ("frame + 3x4 tiles, lite", {"tiles": [3, 4]}),
-    ("frame + 2x3 and 3x4 tiles, lite (default)", {}),
-    ("default, tiles only if no hand", {"tiles_when": "no_hand"}),
+    ("frame + 2x2 tiles, lite", {"model_complexity": 0, "tiles": [2, 2], "tile_overlap": 0.25, "tiles_when": "always"}),
+    ("frame + 2x3 tiles, full", {"model_complexity": 1, "min_detection_confidence": 0.5, "tiles": [2, 3],
+                                 "tiles_when": "always"}),
+    ("frame + 2x3 tiles, lite", {"tiles": [2, 3], "tiles_when": "always"}),
+    ("frame + 3x4 tiles, lite", {"tiles": [3, 4], "tiles_when": "always"}),
+    ("frame + 2x3 and 3x4 tiles, lite, always", {"tiles_when": "always"}),
+    ("default: tiles only if the frame found no hand", {}),
 ]
 #: config/hands.yaml's mediapipe section: what the node runs; each CONFIGS entry changes it
 NODE_DEFAULTS = {**yaml.safe_load((ROOT / "config" / "hands.yaml").read_text())["mediapipe"],
                  "static_image_mode": True}   # the benchmark's frames are independent placements
 CUTOUT_LONG_SIDE_PX = 320   # data/hand/hand_rgba.png
+#: configurations run on the trial views, which come with search regions (the targets' boxes)
+REGION_CONFIGS = [
+    ("tiles, no regions (session 2 default)", {"regions": False}),
+    ("regions, windows 1.2x only", {"region_scales": [1.2], "tiles_when": "no_regions"}),
+    ("regions, windows 1.2x and 1.8x", {"region_scales": [1.2, 1.8], "tiles_when": "no_regions"}),
+    ("regions 1.1x, 1.5x, 2.0x, never tiles", {"tiles_when": "no_regions"}),
+    ("regions 1.1x, 1.5x, 2.0x, tiles if no hand (default)", {}),
+    ("default, tiles always", {"tiles_when": "always"}),
+]
+TRIAL_HAND_SCALE = 0.45      # run_trials' hand: 144 px at the trial view
 
 
 def hand_pose(rng):
@@ -85,6 +99,32 @@ def rendered_frames(n, seed):
     return frames, empty
 
 
+def trial_view_frames(n, seed):
+    """n (image, true centre, None, regions) of the Table 2 trial view (camera at the start
+    pose, table 0.50 m below, bars placed as table2_trials places them; NL4 and EL4 alternate),
+    the hand over the selected bar's Eq. 11 box: moved up to +-90 px along the bar and +-20 px
+    across, 0.8-1.5x the trials' size (a smaller hand, a hand held higher), turned +-30 deg
+    from the trials' pose; and the same views without the hand as empty frames (with regions).
+    None when the renderer is not available."""
+    try:
+        import dualgrasp.render  # noqa: F401
+        from dualgrasp.trials import table2_trials
+    except ImportError:
+        return None
+    rng = np.random.default_rng(seed)
+    trials = [t for k in range(seed, seed + 1 + n // 10) for t in table2_trials(k, rows=["NL4", "EL4"])][:n]
+    frames, empty = [], []
+    for t in trials:
+        hand = {"scale": TRIAL_HAND_SCALE * rng.uniform(0.8, 1.5), "rotation": -np.pi / 2 + rng.uniform(-0.5, 0.5)}
+        offset = (rng.uniform(-90, 90), rng.uniform(-20, 20))
+        image, truth, regions = trial_view(t.scene, hand, t.objects, t.selected_object, offset,
+                                           seed=int(rng.integers(1 << 30)))
+        frames.append((image, truth["center_px"], None, regions))
+        if len(empty) < n // 3:
+            empty.append(trial_view(t.scene, None, t.objects, seed=int(rng.integers(1 << 30)))[0::2])
+    return frames, empty
+
+
 def synthetic_frames(n, seed):
     """n (image, true centre, depth): the cut-out pasted into a seeded textured table; and
     n // 3 empty tables."""
@@ -99,25 +139,33 @@ def synthetic_frames(n, seed):
 
 
 def bench_mediapipe(section, frames, empty):
+    """Frames are (image, true centre, camera distance or None, [search regions]); empty frames
+    are images or (image, regions)."""
     with hd.make_hand_detector({"backend": "mediapipe", "mediapipe": {**NODE_DEFAULTS, **section}}) as det:
-        det.detect(frames[0][0])  # warm-up: graph start and model load
+        det.detect(frames[0][0], *frames[0][3:])  # warm-up: graph start and model load
         times, cpu, found, near, far = [], [], 0, [0, 0], [0, 0]
-        for image, center, depth in frames:
+        for image, center, depth, *regions in frames:
             t0, c0 = time.perf_counter(), time.process_time()
-            hands = det.detect(image)
+            hands = det.detect(image, *regions)
             times.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
             ok = len(hands) == 1 and hands[0].contains(center)
             found += ok
-            bucket = near if depth < 0.5 else far
-            bucket[0] += ok
-            bucket[1] += 1
-        false_pos = sum(len(det.detect(image)) for image in empty)
+            if depth is not None:
+                bucket = near if depth < 0.5 else far
+                bucket[0] += ok
+                bucket[1] += 1
+        false_pos = sum(len(det.detect(*(e if isinstance(e, tuple) else (e,)))) for e in empty)
     t = np.array(times) * 1e3
     return {"median_ms": float(np.median(t)), "p90_ms": float(np.percentile(t, 90)),
             "cpu_ms": float(np.median(cpu) * 1e3),
-            "found": found / len(frames), "found_near": near[0] / max(1, near[1]),
-            "found_far": far[0] / max(1, far[1]), "false_pos": false_pos, "n_empty": len(empty)}
+            "found": found / len(frames), "found_near": near[0] / near[1] if near[1] else None,
+            "found_far": far[0] / far[1] if far[1] else None, "false_pos": false_pos, "n_empty": len(empty)}
+
+
+def pct(value) -> str:
+    """A rate as a percentage, '-' when not measured."""
+    return "-" if value is None else f"{value:.0%}"
 
 
 def bench_onnx_processing(frames, seed, repeats=30):
@@ -149,18 +197,21 @@ def main(argv=None):
     cpu = min(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {cpu})
     cv2.setNumThreads(1)
-    sets = [("synthetic table", synthetic_frames(args.frames, args.seed))]
+    sets = [("synthetic table", synthetic_frames(args.frames, args.seed), CONFIGS)]
     rendered = rendered_frames(args.frames, args.seed)
     if rendered is not None:
-        sets.insert(0, ("rendered Table 2 scene", rendered))
+        sets.insert(0, ("rendered Table 2 scene", rendered, CONFIGS))
+    views = trial_view_frames(2 * args.frames, args.seed)
+    if views is not None:
+        sets.insert(0, ("Table 2 trial view + regions", views, REGION_CONFIGS))
     results = []
-    for set_name, (frames, empty) in sets:
-        for label, section in CONFIGS:
+    for set_name, (frames, empty), configs in sets:
+        for label, section in configs:
             r = bench_mediapipe(section, frames, empty)
             results.append((set_name, label, r))
             print(f"{set_name:22s} {label:34s} median {r['median_ms']:6.1f} ms (CPU {r['cpu_ms']:6.1f} ms)  "
                   f"p90 {r['p90_ms']:6.1f} ms  "
-                  f"found {r['found']:4.0%} (0.3-0.5 m {r['found_near']:4.0%}, 0.5-0.7 m {r['found_far']:4.0%})  "
+                  f"found {r['found']:4.0%} (0.3-0.5 m {pct(r['found_near']):>4s}, 0.5-0.7 m {pct(r['found_far']):>4s})  "
                   f"false hands {r['false_pos']}/{r['n_empty']}", flush=True)
     onnx_ms, candidates = bench_onnx_processing(sets[-1][1][0], args.seed)
     print(f"onnx pre/post-processing (without the network): median {onnx_ms:.1f} ms ({candidates} candidates to NMS)")
@@ -180,6 +231,12 @@ def main(argv=None):
         "NL_4 scene, with Table 1 / Table 2 NL_3 scenes as empty frames; and the cut-out pasted into a "
         "synthetic textured table, with empty tables. Found = exactly one hand whose box contains the true "
         "hand centre.", "",
+        f"Trial view + regions ({2 * args.frames} frames): what run_trials' Table 2 NL4/EL4 trials show the "
+        "detector, the camera at the start pose and the table 0.50 m below it, bars where table2_trials puts "
+        "them; the hand over the selected bar's Eq. 11 box (up to +-90 px along, +-20 px across), 0.8-1.5x the "
+        "trials' 144 px, turned +-30 deg; the targets' boxes are given as search regions (as the node does). "
+        "Empty frames: the same views without the hand. Half the hands lie on the orange bar_a, where fixed "
+        "tiles lose them (session 2's two TS misses).", "",
         "Times: wall clock per frame (median, p90) and the process's CPU time per frame (median; all its "
         "threads, on the one core): the CPU time is what a frame costs on an idle core, the wall time "
         "includes waiting for the shared core.", "",
@@ -189,7 +246,7 @@ def main(argv=None):
     ]
     for set_name, label, r in results:
         lines.append(f"| {set_name} | {label} | {r['median_ms']:.1f} | {r['cpu_ms']:.1f} | {r['p90_ms']:.1f} | {r['found']:.0%} "
-                     f"| {r['found_near']:.0%} | {r['found_far']:.0%} | {r['false_pos']}/{r['n_empty']} empty |")
+                     f"| {pct(r['found_near'])} | {pct(r['found_far'])} | {r['false_pos']}/{r['n_empty']} empty |")
     lines += ["", "Lite = model_complexity 0 (palm_detection_lite + hand_landmark_lite), min_detection_confidence "
               "0.4; full = complexity 1, 0.5. Tiles: the full frame, then overlapping windows (config/hands.yaml).",
               "", f"onnx backend pre/post-processing per 1280x800 frame (letterbox to 640, blob, decode + NMS of a "

@@ -2,7 +2,7 @@
 # The mediapipe backend needs the project venv: `make setup-hands` or `bash tools/setup-venv.sh`.
 
 backend: mediapipe        # "mediapipe" (legacy MediaPipe Hands, offline) or "onnx" (YOLOv5-format weights)
-rate: 2.0                 # detections per second at most (each frame at most once); a frame costs ~0.2-0.45 s of one core
+rate: 2.0                 # detections per second at most (each frame at most once); a frame costs ~0.55-0.65 s of one core
 enabled: false            # true: detect always; false: only while a selection is pending (>1 target, none selected)
 max_image_age: 1.0        # s: an image older than this (ROS time) is not processed
 warm_up_size: [1280, 800] # px: one detection on a blank frame this size at start (graph building)
@@ -18,11 +18,21 @@ mediapipe:
   box_margin: 0.1               # box = landmarks' extent + 10 % on each side
   center: palm                  # "palm": mean of wrist + 4 MCP landmarks; "box": box centre
   tiles: [[2, 3], [3, 4]]       # full frame, then 2 x 3 and 3 x 4 overlapping tiles (rows x cols): small hands
-                                # (0.5-0.7 m). Each grid alone misses a 140 px hand at some places (2 x 3: lying
-                                # on an orange, skin-like bar; 3 x 4: near the image border); [2, 3] is ~3x faster
+                                # (0.5-0.7 m) when no search regions are known. Each grid alone misses a 140 px
+                                # hand at some places (2 x 3: on an orange, skin-like bar; 3 x 4: near the border)
   tile_overlap: 0.35            # a 145 px hand fits whole in some tile
-  tiles_when: always            # "no_hand": tiles only when the full frame found none (faster for near hands)
+  tiles_when: no_hand           # tiles only when the full frame and region windows found no hand (a hand away from
+                                # the objects is still reported); "always"; "no_regions": only without regions
   merge_iou: 0.3
+  # Search regions (the targets' Eq. 11 boxes, given by the node): square windows of hand size along each.
+  # Over the orange bar a hand is found in windows 1.15-1.55x its length and hardly in larger ones (fixed
+  # tiles are 3-4x), so three sizes cover hands 0.7-1.7x the expected length (held above the object, small).
+  regions: true
+  hand_length: 0.18             # m, wrist to fingertip: expected size = this x the region's px per m
+  region_scales: [1.1, 1.5, 2.0] # window sides / expected hand length; [1.2, 1.8] is ~half the time (100 % on the
+                                 # benchmark's trial views, but missed a hand 0.77x the expected size in a sweep)
+  region_stride: 0.5            # window spacing / side: a hand centre is within a quarter side of a window centre
+  region_margin: 30.0           # px: box grown by this before it is covered (= selection.box_margin_px)
 
 onnx:
   weights: ""                   # path of a YOLOv5-format hand .onnx (not shipped); required for backend onnx

@@ -13,6 +13,9 @@ Backends:
   wrist and the four finger MCP joints) by default, because it stays on the palm however the
   fingers are spread or pointed, while the box centre moves towards outstretched fingers (Eq. 11
   asks whether the *hand* is inside an object's box). ``center: box`` gives the box centre.
+  Given :class:`SearchRegion` s (the targets' Eq. 11 boxes and their pixel scale), it runs
+  hand-sized windows along each (:func:`region_windows`), and fixed tiles only when no hand was
+  found there; without regions, the full frame and fixed tiles.
   MediaPipe lives in the project venv (``bash tools/setup-venv.sh``); when it is not importable
   from the running interpreter the venv's site-packages are tried (``$DUALGRASP_VENV``, else
   ``<repo>/.venv``), and then :class:`BackendUnavailable` names what to install.
@@ -29,7 +32,7 @@ import os
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Tuple
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -51,6 +54,9 @@ __all__ = [
     "mediapipe_available",
     "tile_grids",
     "tile_windows",
+    "region_windows",
+    "SearchRegion",
+    "regions_from_marker_centres",
     "OnnxConfig",
     "OnnxHandDetector",
     "letterbox",
@@ -127,18 +133,29 @@ class HandDetector(abc.ABC):
 
     backend = ""
 
-    def detect(self, bgr) -> List[Hand]:
+    def detect(self, bgr, regions: Optional[Sequence["SearchRegion"]] = None) -> List[Hand]:
         """Hands in ``bgr`` (H, W, 3) uint8, best score first; [] when there is none.
 
+        Args:
+            regions: optional :class:`SearchRegion` s of this image where a hand matters (the
+                targets' Eq. 11 boxes with their pixel scale). A backend may look closer there
+                (the mediapipe backend runs hand-sized windows along each); hands elsewhere are
+                reported when the backend finds them.
         Raises:
-            ValueError: the image is not an 8-bit 3-channel array.
+            ValueError: the image is not an 8-bit 3-channel array, or a region is not a
+                SearchRegion.
         """
-        hands = self._detect(check_bgr_image(bgr, "bgr"))
+        image = check_bgr_image(bgr, "bgr")
+        regions = list(regions or [])
+        bad = [type(r).__name__ for r in regions if not isinstance(r, SearchRegion)]
+        if bad:
+            raise ValueError(f"regions must be SearchRegion records, got {bad[0]}")
+        hands = self._detect(image, regions) if regions else self._detect(image)
         return sorted(hands, key=lambda h: -h.score)
 
     @abc.abstractmethod
-    def _detect(self, bgr: np.ndarray) -> List[Hand]:
-        """Backend work on a validated image."""
+    def _detect(self, bgr: np.ndarray, regions: Optional[List["SearchRegion"]] = None) -> List[Hand]:
+        """Backend work on a validated image; ``regions`` a non-empty list or None."""
 
     def close(self) -> None:
         """Release the backend's resources (models, graphs); detect() must not be called after."""
@@ -148,6 +165,53 @@ class HandDetector(abc.ABC):
 
     def __exit__(self, *exc):
         self.close()
+
+
+@dataclass(frozen=True)
+class SearchRegion:
+    """Where a hand matters in one image: an object's Eq. 11 box and the image scale there.
+
+    Attributes:
+        box: u_min v_min u_max v_max [px] (max >= min: the box of two marker centres on a level
+            line has no height).
+        px_per_m: image pixels per metre at the object's depth (fx / Z): how big a hand over
+            it looks.
+    """
+
+    box: Tuple[float, float, float, float]
+    px_per_m: float
+
+    def __post_init__(self):
+        box = check_finite_array(self.box, "box", shape=(4,))
+        if box[2] < box[0] or box[3] < box[1]:
+            raise ValueError(f"box must be u_min v_min u_max v_max with max >= min, got {box.tolist()}")
+        object.__setattr__(self, "box", tuple(float(v) for v in box))
+        object.__setattr__(self, "px_per_m", float(check_positive(self.px_per_m, "px_per_m")))
+
+    @classmethod
+    def from_marker_centres(cls, box, distance_m: float) -> "SearchRegion":
+        """The region of a two-marker object: ``box`` spans the two marker centres, which are
+        ``distance_m`` apart on the object (a plane facing the camera), so the box diagonal
+        gives the scale. Raises ValueError for a distance <= 0 or a box of no extent."""
+        box = check_finite_array(box, "box", shape=(4,))
+        distance_m = check_positive(distance_m, "distance_m")
+        diagonal = float(np.hypot(box[2] - box[0], box[3] - box[1]))
+        if diagonal <= 0.0:
+            raise ValueError("the marker centres coincide in the image: no scale")
+        return cls(tuple(box), diagonal / distance_m)
+
+
+def regions_from_marker_centres(boxes, distances_m) -> List[SearchRegion]:
+    """One :class:`SearchRegion` per object whose Eq. 11 box (of its two marker centres) and
+    centre distance [m] give a scale; objects without one (coinciding centres, distance <= 0)
+    are left out."""
+    out = []
+    for box, distance in zip(boxes, distances_m):
+        try:
+            out.append(SearchRegion.from_marker_centres(box, distance))
+        except ValueError:
+            continue
+    return out
 
 
 def selection_pending(n_targets: int, selected: int) -> bool:
@@ -256,6 +320,9 @@ def import_optional(module: str, what: str):
 # MediaPipe backend
 # ---------------------------------------------------------------------------------------------
 
+TILES_WHEN = ("always", "no_hand", "no_regions")
+
+
 @dataclass(frozen=True)
 class MediapipeConfig:
     """Settings of the mediapipe backend (config/hands.yaml, section ``mediapipe``).
@@ -284,9 +351,25 @@ class MediapipeConfig:
             ``merge_iou``) is the same hand; whole views of a hand win over views that a tile
             cuts at an inner edge.
         tile_overlap: overlap of neighbouring tiles as a fraction of a tile (0..0.9).
-        tiles_when: "always", or "no_hand": tiles only when the full frame found no hand (a
-            near hand then costs one pass; a second, small hand beside a big one is missed).
+        tiles_when: "always"; "no_hand": tiles only when the full frame and the region windows
+            found no hand (a hand over an object then costs the region windows only, a hand
+            elsewhere is still found; a second, small hand beside a found one is missed);
+            "no_regions": tiles only when detect() is given no regions (hands away from every
+            object are then not searched).
         merge_iou: IoU above which two boxes from different windows are one hand.
+        regions: True runs hand-sized windows along each region given to detect() (the
+            targets' Eq. 11 boxes). The palm detector's hit rate depends on the hand's size in
+            its 192 px input: over an orange (skin-like) bar a 144 px hand is found in square
+            windows 1.2-1.45x its length wherever it sits in them, and in hardly any window
+            of 1.7x or more, which is all that fixed tiles give (bench/results/hands.md).
+            The region's scale (px per m) sets the expected hand length.
+        hand_length: expected hand length, wrist to fingertip [m].
+        region_scales: window sides as multiples of the expected hand length in pixels; one
+            set of windows per scale (a hand held above the object looks bigger).
+        region_stride: spacing of the windows along a region, as a fraction of their side: a
+            hand centre anywhere in the region is within stride / 2 of a window's centre.
+        region_margin: the region box grown by this on each side before it is covered [px]
+            (the selection's box margin).
     """
 
     model_complexity: int = 0
@@ -298,8 +381,13 @@ class MediapipeConfig:
     center: str = "palm"
     tiles: Tuple = ((2, 3), (3, 4))
     tile_overlap: float = 0.35
-    tiles_when: str = "always"
+    tiles_when: str = "no_hand"
     merge_iou: float = 0.3
+    regions: bool = True
+    hand_length: float = 0.18
+    region_scales: Tuple = (1.1, 1.5, 2.0)
+    region_stride: float = 0.5
+    region_margin: float = 30.0
 
     def __post_init__(self):
         if self.model_complexity not in (0, 1):
@@ -315,8 +403,18 @@ class MediapipeConfig:
         if self.center not in ("palm", "box"):
             raise ValueError(f"center must be 'palm' or 'box', got {self.center!r}")
         object.__setattr__(self, "tiles", tile_grids(self.tiles))
-        if self.tiles_when not in ("always", "no_hand"):
-            raise ValueError(f"tiles_when must be 'always' or 'no_hand', got {self.tiles_when!r}")
+        if self.tiles_when not in TILES_WHEN:
+            raise ValueError(f"tiles_when must be one of {TILES_WHEN}, got {self.tiles_when!r}")
+        if check_finite_scalar(self.region_margin, "region_margin") < 0.0:
+            raise ValueError(f"region_margin must be >= 0 px, got {self.region_margin}")
+        check_positive(self.hand_length, "hand_length")
+        scales = np.atleast_1d(check_finite_array(self.region_scales, "region_scales", allow_empty=False))
+        if scales.ndim != 1 or np.any(scales <= 0):
+            raise ValueError(f"region_scales must be a list of numbers > 0, got {self.region_scales!r}")
+        object.__setattr__(self, "region_scales", tuple(float(v) for v in scales))
+        stride = check_finite_scalar(self.region_stride, "region_stride")
+        if not 0.0 < stride <= 1.0:
+            raise ValueError(f"region_stride must be in (0, 1], got {stride}")
         overlap = check_finite_scalar(self.tile_overlap, "tile_overlap")
         if not 0.0 <= overlap <= 0.9:
             raise ValueError(f"tile_overlap must be in [0, 0.9], got {overlap}")
@@ -395,6 +493,43 @@ def tile_windows(width: int, height: int, rows: int, cols: int, overlap: float) 
     return [(x0, y0, x1, y1) for (y0, y1) in spans(height, rows) for (x0, x1) in spans(width, cols)]
 
 
+def region_windows(region: SearchRegion, width: int, height: int, hand_length_m: float,
+                   scales=(1.2,), stride: float = 0.5, margin: float = 0.0) -> List[Tuple[int, int, int, int]]:
+    """Square windows (x0, y0, x1, y1) [px, end exclusive] covering ``region`` with hand-sized views.
+
+    For each scale, the side is scale x the expected hand length (``hand_length_m`` x the
+    region's px per m); the region box grown by ``margin`` [px] is cut into the fewest equal
+    cells no longer than ``stride`` x side, and a window is centred on each cell (moved inside
+    the image, cut to it where the image is smaller).
+    """
+    width, height = int(check_positive(width, "width")), int(check_positive(height, "height"))
+    hand_px = check_positive(hand_length_m, "hand_length_m") * region.px_per_m
+    margin = check_finite_scalar(margin, "margin")
+    if margin < 0:
+        raise ValueError(f"margin must be >= 0, got {margin}")
+    u0, v0, u1, v1 = np.array(region.box) + [-margin, -margin, margin, margin]
+
+    def centres(lo: float, hi: float, step: float) -> np.ndarray:
+        n = max(1, int(np.ceil((hi - lo) / step - 1e-9)))
+        return lo + (np.arange(n) + 0.5) * (hi - lo) / n
+
+    def span(centre: float, side: float, size: int) -> Tuple[int, int]:
+        side = min(side, size)
+        lo = int(round(min(max(centre - side / 2.0, 0.0), size - side)))
+        return lo, min(size, lo + int(round(side)))
+
+    out: List[Tuple[int, int, int, int]] = []
+    for scale in scales:
+        side = max(2.0, check_positive(scale, "scale") * hand_px)
+        step = check_positive(stride, "stride") * side
+        for cv in centres(v0, v1, step):
+            for cu in centres(u0, u1, step):
+                (x0, x1), (y0, y1) = span(cu, side, width), span(cv, side, height)
+                if x1 - x0 >= 2 and y1 - y0 >= 2 and (x0, y0, x1, y1) not in out:
+                    out.append((x0, y0, x1, y1))
+    return out
+
+
 class MediapipeHandDetector(HandDetector):
     """MediaPipe Hands (legacy solutions API, mediapipe 0.10.21) on CPU.
 
@@ -413,26 +548,40 @@ class MediapipeHandDetector(HandDetector):
             model_complexity=int(self.config.model_complexity),
             min_detection_confidence=float(self.config.min_detection_confidence),
             min_tracking_confidence=float(self.config.min_tracking_confidence))
-        # One solution graph per tile: in tracking mode each keeps its own previous landmarks.
-        self._solutions: Dict[int, object] = {}
+        # One solution graph per window slot: in tracking mode each keeps its own previous landmarks.
+        self._solutions: Dict[object, object] = {}
 
-    def _solution(self, tile_index: int):
-        if tile_index not in self._solutions:
-            self._solutions[tile_index] = self._make_solution()
-        return self._solutions[tile_index]
+    def _solution(self, key):
+        if key not in self._solutions:
+            self._solutions[key] = self._make_solution()
+        return self._solutions[key]
 
-    def _detect(self, bgr: np.ndarray) -> List[Hand]:
+    def _tile_windows(self, width: int, height: int) -> List[Tuple[int, int, int, int]]:
+        return [w for rows, cols in self.config.tiles if (rows, cols) != (1, 1)
+                for w in tile_windows(width, height, rows, cols, self.config.tile_overlap)]
+
+    def _detect(self, bgr: np.ndarray, regions: Optional[List[SearchRegion]] = None) -> List[Hand]:
         height, width = bgr.shape[:2]
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        windows = [(0, 0, width, height)]
-        for rows, cols in self.config.tiles:
-            if (rows, cols) != (1, 1):
-                windows += tile_windows(width, height, rows, cols, self.config.tile_overlap)
-        full_frame = self._hands_from(0, rgb, windows[0], width, height)
-        if len(windows) == 1 or (full_frame and self.config.tiles_when == "no_hand"):
+        cfg = self.config
+        full_frame = self._hands_from("frame", rgb, (0, 0, width, height), width, height)
+        # Graph keys: one MediaPipe graph per window slot, so that tracking mode follows a hand
+        # from frame to frame within the same window (regions in image order, left first).
+        candidates = list(full_frame)
+        region_views: List[Tuple[object, Tuple[int, int, int, int]]] = []
+        if cfg.regions and regions:
+            for k, region in enumerate(sorted(regions, key=lambda r: (r.box[0] + r.box[2], r.box[1] + r.box[3]))):
+                views = region_windows(region, width, height, cfg.hand_length, cfg.region_scales,
+                                       cfg.region_stride, cfg.region_margin)
+                region_views += [(("region", k, j), w) for j, w in enumerate(views)]
+        candidates += [c for key, window in region_views for c in self._hands_from(key, rgb, window, width, height)]
+        run_tiles = (cfg.tiles_when == "always" or (cfg.tiles_when == "no_hand" and not candidates)
+                     or (cfg.tiles_when == "no_regions" and not region_views))
+        if run_tiles:
+            candidates += [c for k, window in enumerate(self._tile_windows(width, height))
+                           for c in self._hands_from(("tile", k), rgb, window, width, height)]
+        if len(candidates) == len(full_frame):
             return [hand for hand, _ in full_frame]
-        candidates = full_frame + [c for index, window in enumerate(windows[1:], start=1)
-                                   for c in self._hands_from(index, rgb, window, width, height)]
         # Whole views first (the full frame's, in window order): a hand that a tile cuts at an
         # inner edge counts only where no other window saw it (MediaPipe extrapolates
         # landmarks past a window's edge, so even a cut view gives a plausible box).
@@ -443,22 +592,22 @@ class MediapipeHandDetector(HandDetector):
                 hands.append(hand)
         return hands
 
-    def _hands_from(self, index: int, rgb: np.ndarray, window, width: int, height: int) -> List[Tuple[Hand, bool]]:
+    def _hands_from(self, key, rgb: np.ndarray, window, width: int, height: int) -> List[Tuple[Hand, bool]]:
         """(hand, cut by an inner window edge) for each hand MediaPipe finds in ``window``."""
         out = []
-        for pts, score in self._hands_in_window(index, rgb, window):
+        for pts, score in self._hands_in_window(key, rgb, window):
             box = landmarks_box(pts, self.config.box_margin, width, height)
             center = palm_center(pts) if self.config.center == "palm" else (box[:2] + box[2:]) / 2.0
             center = np.clip(center, 0.0, [width - 1.0, height - 1.0])
             out.append((Hand(box, center, score, self.backend), _cut_by_inner_edge(pts, window, width, height)))
         return out
 
-    def _hands_in_window(self, index: int, rgb: np.ndarray, window: Tuple[int, int, int, int]):
+    def _hands_in_window(self, key, rgb: np.ndarray, window: Tuple[int, int, int, int]):
         """(landmark pixels (21, 2) in full-image px, score) of each hand MediaPipe finds in
         ``window`` (x0, y0, x1, y1) of ``rgb``."""
         x0, y0, x1, y1 = window
         tile = np.ascontiguousarray(rgb[y0:y1, x0:x1])
-        result = self._solution(index).process(tile)
+        result = self._solution(key).process(tile)
         handedness = result.multi_handedness or []
         for k, landmarks in enumerate(result.multi_hand_landmarks or []):
             # Landmarks are normalised to the window: x by its width, y by its height.
@@ -631,7 +780,8 @@ class OnnxHandDetector(HandDetector):
         self._net.setInput(blob)
         return self._net.forward(), scale, pad
 
-    def _detect(self, bgr: np.ndarray) -> List[Hand]:
+    def _detect(self, bgr: np.ndarray, regions: Optional[List[SearchRegion]] = None) -> List[Hand]:
+        # regions are not used: the network sees the whole letterboxed frame once
         height, width = bgr.shape[:2]
         output, scale, pad = self.raw_output(bgr)
         boxes, scores, _ = decode_yolo(output, self.config.score_threshold, self.config.hand_class)

@@ -481,3 +481,141 @@ def test_shipped_tracking_config_keeps_the_hand_and_drops_it_when_it_leaves():
             assert len(hands) == expected
             if expected:
                 assert hands[0].contains(truth["center_px"])
+
+
+# ------------------------------------------------------------------ search regions (Eq. 11 boxes)
+def test_search_region_scale_from_marker_centres():
+    from dualgrasp.hands import SearchRegion, regions_from_marker_centres
+    r = SearchRegion.from_marker_centres([100, 200, 300, 200], 0.25)   # a level bar: no box height
+    assert r.box == (100.0, 200.0, 300.0, 200.0) and r.px_per_m == pytest.approx(800.0)
+    assert SearchRegion.from_marker_centres([0, 0, 30, 40], 0.1).px_per_m == pytest.approx(500.0)
+    for box, dist in (([5, 5, 5, 5], 0.2), ([0, 0, 10, 0], 0.0), ([0, 0, 10, 0], -1.0), ([0, 0, 10], 0.2)):
+        with pytest.raises(ValueError):
+            SearchRegion.from_marker_centres(box, dist)
+    with pytest.raises(ValueError, match="max >= min"):
+        SearchRegion((10, 0, 5, 0), 800.0)
+    with pytest.raises(ValueError, match="px_per_m"):
+        SearchRegion((0, 0, 5, 0), float("nan"))
+    # objects without a scale are left out, the others kept in order
+    kept = regions_from_marker_centres([[0, 0, 100, 0], [5, 5, 5, 5], [0, 0, 0, 50]], [0.25, 0.25, 0.1])
+    assert [k.px_per_m for k in kept] == pytest.approx([400.0, 500.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(u0=st.floats(-50, 1200), v0=st.floats(-50, 750), w=st.floats(0, 500), h=st.floats(0, 300),
+       px_per_m=st.floats(300, 2000), margin=st.floats(0, 60))
+def test_region_windows_are_hand_sized_and_cover_the_region(u0, v0, w, h, px_per_m, margin):
+    from dualgrasp.hands import SearchRegion, region_windows
+    region, scales, stride = SearchRegion((u0, v0, u0 + w, v0 + h), px_per_m), (1.1, 1.5, 2.0), 0.5
+    windows = region_windows(region, 1280, 800, 0.18, scales, stride, margin)
+    hand_px = 0.18 * px_per_m
+    for scale in scales:
+        side = scale * hand_px
+        own = [win for win in windows
+               if abs((win[2] - win[0]) - min(side, 1280)) <= 1.0 and abs((win[3] - win[1]) - min(side, 800)) <= 1.0]
+        assert own, f"no window of side {side:.0f} px"
+        for x0, y0, x1, y1 in own:
+            assert 0 <= x0 < x1 <= 1280 and 0 <= y0 < y1 <= 800
+        # every point of the grown box that a window can be centred on is within a quarter side
+        # (stride / 2) of a window's centre, per axis
+        cu = np.array([(x0 + x1) / 2 for x0, _, x1, _ in own])
+        cv = np.array([(y0 + y1) / 2 for _, y0, _, y1 in own])
+        for pu in np.linspace(u0 - margin, u0 + w + margin, 7):
+            for pv in np.linspace(v0 - margin, v0 + h + margin, 5):
+                pu_c = np.clip(pu, min(side, 1280) / 2, 1280 - min(side, 1280) / 2)
+                pv_c = np.clip(pv, min(side, 800) / 2, 800 - min(side, 800) / 2)
+                near = (np.abs(cu - pu_c) <= stride * side / 2 + 1.0) & (np.abs(cv - pv_c) <= stride * side / 2 + 1.0)
+                assert near.any(), (pu, pv, side)
+
+
+def test_region_search_settings_are_checked():
+    for bad in ({"region_scales": []}, {"region_scales": [1.0, -1.0]}, {"region_stride": 0.0},
+                {"region_stride": 1.5}, {"region_margin": -1.0}, {"hand_length": 0.0}):
+        with pytest.raises(ValueError):
+            MediapipeConfig(**bad)
+    assert MediapipeConfig(region_scales=[1.2]).region_scales == (1.2,)
+    assert shipped_config()["mediapipe"]["tiles_when"] == "no_hand"
+
+
+def test_detect_passes_regions_to_the_backend_and_rejects_other_things():
+    from dualgrasp.hands import SearchRegion
+
+    class Recording(HandDetector):
+        backend = "rec"
+        seen = []
+
+        def _detect(self, bgr, regions=None):
+            self.seen.append(regions)
+            return []
+
+    det, image = Recording(), np.zeros((8, 8, 3), np.uint8)
+    region = SearchRegion((1, 1, 5, 1), 800.0)
+    det.detect(image), det.detect(image, []), det.detect(image, [region])
+    assert det.seen == [None, None, [region]]
+    with pytest.raises(ValueError, match="SearchRegion"):
+        det.detect(image, [[1, 1, 5, 1]])
+    # a backend written before regions existed still works without them
+    assert ScriptedDetector([]).detect(image) == []
+
+
+#: Where run_trials' T2/NL4/04 put the bars (x, y, yaw in base) [m, rad]
+TRIAL_NL4_04 = {"bar_a": (0.7462, 0.1102, -1.6026), "bar_b": (0.522, 0.1181, -1.6212)}
+
+
+def trial_view(lighting_scene, hand, objects=None, over="bar_a", offset_px=(0.0, 0.0), seed=0):
+    """The Table 2 view the trials see: the left hand camera at config/grasp.yaml's start pose,
+    the table 0.50 m below it, the bars at ``objects`` (name -> x, y, yaw; default where
+    T2/NL4/04 put them) and ``hand`` (scene hand mapping or None) over the centre of object
+    ``over``'s Eq. 11 box, moved by ``offset_px``.
+    Returns (image, hand truth or None, [SearchRegion per object, in scene order])."""
+    try:
+        from dualgrasp.render import SceneRenderer
+        from dualgrasp.scene import load_scene
+        from dualgrasp.world import World
+    except ImportError as exc:
+        pytest.skip(f"the scene renderer is not available: {exc}")
+    from dualgrasp.hands import SearchRegion
+    grasp = yaml.safe_load((ROOT / "config" / "grasp.yaml").read_text())
+    overrides = {"camera": {"joint_angles": grasp["plan"]["start_left"], "pose": None},
+                 "table": {"below_camera": 0.50, "z": None}, "hand": None}
+    scene = load_scene(ROOT / "config" / "scenes" / lighting_scene, overrides=overrides)
+    world = World(scene)
+    world.reset(dict(objects or TRIAL_NL4_04))
+    poses = world.object_poses()
+    T_cam_base = np.linalg.inv(scene.camera.T_base_camera)
+    regions = []
+    for obj in scene.objects:   # Eq. 11 box of the two marker centres, as the localizer makes it
+        T = T_cam_base @ poses[obj.name] @ np.linalg.inv(obj.T_base_object)
+        centres = [T @ np.r_[m.T_base_marker[:3, 3], 1.0] for m in obj.markers]
+        uv = np.array([scene.camera.true_model.project(c[:3])[0] for c in centres])
+        distance = np.linalg.norm(obj.markers[0].T_base_marker[:3, 3] - obj.markers[1].T_base_marker[:3, 3])
+        regions.append(SearchRegion.from_marker_centres([*uv.min(0), *uv.max(0)], distance))
+    if hand is not None:
+        box = regions[[o.name for o in scene.objects].index(over)].box
+        pixel = [(box[0] + box[2]) / 2 + offset_px[0], (box[1] + box[3]) / 2 + offset_px[1]]
+        overrides["hand"] = {"pixel": pixel, "over_object": None, **hand}
+        scene = load_scene(ROOT / "config" / "scenes" / lighting_scene, overrides=overrides)
+    renderer = SceneRenderer(scene)
+    return renderer.render(object_poses=poses, seed=seed), renderer.hand_truth, regions
+
+
+@needs_mediapipe
+@pytest.mark.slow
+@pytest.mark.parametrize("scene,scale", [
+    ("table2_NL4.yaml", 0.45),   # the trials' hand: 144 px, over the orange bar
+    ("table2_NL4.yaml", 0.36),   # a smaller hand (115 px)
+    ("table2_NL4.yaml", 0.65),   # a hand held well above the bar (208 px)
+    ("table2_EL4.yaml", 0.45),   # extra light
+])
+def test_region_search_finds_the_hand_over_the_orange_bar_in_the_trial_view(mediapipe_detector, scene, scale):
+    """The trial view where the shipped fixed tiles lost the hand (session 2's NL4 TS misses: a
+    144 px hand is 3-4x smaller than the tiles): with the targets' boxes as search regions the
+    hand is found in every frame, and a view without it reports none."""
+    for seed in (0, 1, 2):
+        image, truth, regions = trial_view(scene, {"scale": scale, "rotation": -1.5708}, seed=seed)
+        hands = mediapipe_detector.detect(image, regions)
+        assert len(hands) == 1, f"seed {seed}: {len(hands)} hands"
+        assert hands[0].contains(truth["center_px"])
+        assert iou(hands[0].box, truth["box_px"]) > 0.5
+    empty, _, regions = trial_view(scene, None)
+    assert mediapipe_detector.detect(empty, regions) == []
