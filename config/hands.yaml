@@ -25,7 +25,7 @@ mediapipe:
                                 # the objects is still reported); "always"; "no_regions": only without regions
   merge_iou: 0.3
   # Search regions (the targets' Eq. 11 boxes, given by the node): square windows of hand size along each.
-  # Over the orange bar a hand is found in windows 1.15-1.55x its length and hardly in larger ones (fixed
+  # Over the orange bar a hand is found in windows 1.2-1.5x its length and hardly in larger ones (fixed
   # tiles are 3-4x), so three sizes cover hands 0.7-1.7x the expected length (held above the object, small).
   regions: true
   hand_length: 0.18             # m, wrist to fingertip: expected size = this x the region's px per m

@@ -360,7 +360,7 @@ class MediapipeConfig:
         regions: True runs hand-sized windows along each region given to detect() (the
             targets' Eq. 11 boxes). The palm detector's hit rate depends on the hand's size in
             its 192 px input: over an orange (skin-like) bar a 144 px hand is found in square
-            windows 1.2-1.45x its length wherever it sits in them, and in hardly any window
+            windows 1.2-1.5x its length wherever it sits in them, and in hardly any window
             of 1.7x or more, which is all that fixed tiles give (bench/results/hands.md).
             The region's scale (px per m) sets the expected hand length.
         hand_length: expected hand length, wrist to fingertip [m].
