@@ -1,5 +1,6 @@
 """Helpers for rostest nodes: scene bags from make_scene_bag, replayed one frame at a time with
-fresh stamps (so the nodes' staleness checks see live data)."""
+fresh stamps (so the nodes' staleness checks see live data), and a subscriber callback that
+records messages."""
 import pathlib
 import subprocess
 import sys
@@ -13,6 +14,15 @@ from dualgrasp.pipeline import CONFIG_DIR
 
 SCRIPTS = CONFIG_DIR.parent / "scripts"
 CAMERA = "/cameras/left_hand_camera"
+
+
+def appender(lock, sink: list):
+    """A subscriber callback appending each message to ``sink`` under ``lock`` (the test reads
+    ``sink`` under the same lock)."""
+    def append(msg):
+        with lock:
+            sink.append(msg)
+    return append
 
 
 def make_scene_bag(scene: pathlib.Path, bag: pathlib.Path, frames: int = 3, variant: str = "") -> pathlib.Path:

@@ -12,7 +12,7 @@ import unittest
 import rospy
 import rostest
 
-from bag_frames import FrameSender, Frames, make_scene_bag
+from bag_frames import FrameSender, Frames, appender, make_scene_bag
 from dualgrasp.msg import GraspTargetArray
 from dualgrasp.pipeline import CONFIG_DIR
 from dualgrasp.waiting import wait_for
@@ -24,7 +24,7 @@ class MissingBackend(unittest.TestCase):
         rospy.init_node("hand_detector_missing_backend_check")
         cls.lock = threading.Lock()
         cls.targets = []
-        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, cls.on_targets)
+        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, appender(cls.lock, cls.targets))
         cls.sender = FrameSender()
         cls.tmp = tempfile.TemporaryDirectory(prefix="dualgrasp_nobackend_")
         bag = make_scene_bag(CONFIG_DIR / "scenes" / "table1_NL_d3.yaml", pathlib.Path(cls.tmp.name) / "one.bag",
@@ -34,11 +34,6 @@ class MissingBackend(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.tmp.cleanup()
-
-    @classmethod
-    def on_targets(cls, msg):
-        with cls.lock:
-            cls.targets.append(msg)
 
     def test_a_node_exits_naming_what_to_install(self):
         if importlib.util.find_spec("mediapipe") is not None:

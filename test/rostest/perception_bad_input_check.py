@@ -21,6 +21,7 @@ import tf2_ros
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import CameraInfo, Image
 
+from bag_frames import appender
 from dualgrasp import ros_conv
 from dualgrasp.camera import BAXTER_LEFT_HAND_1280x800
 from dualgrasp.markers import marker_image
@@ -56,8 +57,8 @@ class BadInputTest(unittest.TestCase):
         cls.pub_info = rospy.Publisher("/cameras/left_hand_camera/camera_info", CameraInfo, queue_size=10)
         cls.tf = tf2_ros.TransformBroadcaster()
         rospy.Subscriber("/dualgrasp/markers", MarkerDetectionArray, cls._on_markers)
-        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, cls._on_targets)
-        rospy.Subscriber("/rosout", Log, cls._on_log)
+        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, appender(cls.lock, cls.targets))
+        rospy.Subscriber("/rosout", Log, appender(cls.lock, cls.logs))
         cls.stamp = 1000.0
         # camera 0.42 m above the markers, looking down
         cls.T = make_transform(np.diag([1.0, -1.0, -1.0]), [0.6, 0.1, 0.32])
@@ -68,16 +69,6 @@ class BadInputTest(unittest.TestCase):
     def _on_markers(cls, msg):
         with cls.lock:
             cls.markers[round(msg.header.stamp.to_sec(), 3)] = msg
-
-    @classmethod
-    def _on_targets(cls, msg):
-        with cls.lock:
-            cls.targets.append(msg)
-
-    @classmethod
-    def _on_log(cls, msg):
-        with cls.lock:
-            cls.logs.append(msg)
 
     # ------------------------------------------------------------------ helpers
     def send(self, image=None, encoding="bgr8", camera=CAMERA, tf=True, ids=(0, 1)):

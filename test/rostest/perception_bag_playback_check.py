@@ -33,6 +33,7 @@ import yaml
 from rosgraph_msgs.msg import Log
 from std_srvs.srv import Trigger
 
+from bag_frames import appender
 from dualgrasp.msg import GraspTargetArray
 from dualgrasp.pipeline import CONFIG_DIR
 from dualgrasp.waiting import wait_for
@@ -101,7 +102,7 @@ class BagPlaybackTest(unittest.TestCase):
                                                                      "perception_expected.yaml")))
         cls.lock = threading.Lock()
         cls.targets, cls.requests = [], 0
-        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, cls._on_targets)
+        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, appender(cls.lock, cls.targets))
         rospy.Subscriber("/rosout", Log, cls._on_log)
         rospy.wait_for_service("/dualgrasp/acquire_depth", timeout=60.0)
         cls.acquire = rospy.ServiceProxy("/dualgrasp/acquire_depth", Trigger)
@@ -111,11 +112,6 @@ class BagPlaybackTest(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.tmp.cleanup()
-
-    @classmethod
-    def _on_targets(cls, msg):
-        with cls.lock:
-            cls.targets.append(msg)
 
     @classmethod
     def _on_log(cls, msg):

@@ -29,7 +29,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from bag_frames import FrameSender, Frames, make_scene_bag
+from bag_frames import FrameSender, Frames, appender, make_scene_bag
 from dualgrasp.hands import mediapipe_available
 from dualgrasp.msg import GraspTargetArray, HandDetectionArray
 from dualgrasp.pipeline import CONFIG_DIR
@@ -52,8 +52,8 @@ class TargetSelection(unittest.TestCase):
         cls.sender = FrameSender()
         rospy.Subscriber("/dualgrasp/hands", HandDetectionArray, cls.on_hands)
         rospy.Subscriber("/dualgrasp/selection", String, cls.on_selection)
-        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, cls.on_targets)
-        rospy.Subscriber("/dualgrasp/visualization", MarkerArray, cls.on_viz)
+        rospy.Subscriber("/dualgrasp/targets", GraspTargetArray, appender(cls.lock, cls.targets))
+        rospy.Subscriber("/dualgrasp/visualization", MarkerArray, appender(cls.lock, cls.viz))
         rospy.Subscriber("/rosout", Log, cls.on_log)
         cls.available = mediapipe_available()
         if not cls.available:
@@ -92,16 +92,6 @@ class TargetSelection(unittest.TestCase):
         state = json.loads(msg.data)
         with cls.lock:
             cls.selection[round(state["stamp"], 6)] = state
-
-    @classmethod
-    def on_targets(cls, msg):
-        with cls.lock:
-            cls.targets.append(msg)
-
-    @classmethod
-    def on_viz(cls, msg):
-        with cls.lock:
-            cls.viz.append(msg)
 
     @classmethod
     def on_log(cls, msg):
