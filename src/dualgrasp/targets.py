@@ -18,6 +18,7 @@ Units: base positions [m], pixels [px], stamps and ages [s].
 """
 from __future__ import annotations
 
+import inspect
 import math
 import re
 from collections import Counter
@@ -446,6 +447,17 @@ class SelectionTracker:
         self._most_known = 0
         self._cutoff = -math.inf
         self._reason = "no frame yet"
+
+    @classmethod
+    def from_config(cls, values: Optional[Mapping] = None) -> "SelectionTracker":
+        """A tracker from perception.yaml's ``selection`` mapping (any of the constructor's
+        arguments; the others keep their defaults). Raises ValueError on an unknown key."""
+        values = dict(values or {})
+        known = set(inspect.signature(cls).parameters)
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown selection key(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
 
     @property
     def k(self) -> int:

@@ -386,3 +386,21 @@ def test_tracker_reason_names_objects_by_their_marker_ids():
     assert tr.reason == "hand on object [2, 3]: 1/3 frames"
     tr.update_hands(0.2, [(200.0, 110.0), (200.0, 410.0)])
     assert "ambiguous" in tr.reason and "[0, 1]" in tr.reason and "[2, 3]" in tr.reason
+
+
+def test_selection_tracker_from_config_takes_the_shipped_keys_and_rejects_unknown_ones():
+    from pathlib import Path
+
+    import yaml
+
+    shipped = yaml.safe_load((Path(__file__).resolve().parents[2] / "config" / "perception.yaml").read_text())["selection"]
+    t = SelectionTracker.from_config(shipped)
+    assert (t.k, t.latch, t.box_margin_px, t.forget_after_s) == (
+        shipped["k"], shipped["latch"], shipped["box_margin_px"], shipped["forget_after_s"])
+    assert t.selector.max_age_s == shipped["max_age_s"]
+    d = SelectionTracker.from_config(None)   # defaults: the paper's k = 3, its plain box
+    assert (d.k, d.box_margin_px, d.latch) == (3, 0.0, True)
+    with pytest.raises(ValueError, match="unknown selection key"):
+        SelectionTracker.from_config({"k": 3, "max_age": 1.0})
+    with pytest.raises(ValueError, match="k must be"):
+        SelectionTracker.from_config({"k": 0})
