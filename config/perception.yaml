@@ -29,8 +29,8 @@ targets:
 selection:
   k: 3                       # Eq. 11: consecutive hand frames the hand must stay on one object
   max_age_s: 10.0            # a hand frame whose image is older than this on arrival is ignored [s].
-                             # mediapipe's 19 tiled passes take ~0.5 s per frame on an idle core and
-                             # 3-4 s on a loaded 2-core workstation; frames of images taken before a
+                             # mediapipe's region windows take ~0.55-0.65 s per frame on an idle core
+                             # and 3-4 s on a loaded 2-core workstation; frames of images taken before a
                              # reset (/dualgrasp/reset_selection) are dropped by their stamp anyway
   box_margin_px: 30.0        # grow Eq. 11's box by this on every side (0 = paper) [px]
   latch: true                # keep the selection until /dualgrasp/reset_selection (after each grasp)
