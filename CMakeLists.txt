@@ -23,6 +23,7 @@ add_message_files(DIRECTORY msg FILES
   MarkerDetection.msg
   MarkerDetectionArray.msg
   SimClockAck.msg
+  StreamProgress.msg
 )
 add_service_files(DIRECTORY srv FILES
   ExecuteArmMotion.srv

@@ -90,6 +90,15 @@ controller:
   peer_timeout: 0.25             # the other controller silent this long during a phase: stop (like max_joint_state_age) [s]
   max_command_gap: 0.2           # a streaming loop that stalled this long (the robot dropped its command: the arm
                                  # stood) stops instead of jumping ahead on its trajectory [s]
+  # Coupled pacing while both grippers hold the object (dualgrasp.robot.pacing): each arm's stream commands
+  # its trajectory at its own progress, never more than pace_lead ahead of the other arm's last reported
+  # progress (dualgrasp/stream_progress/<side>, every 10 ms command), and a stream back from a stall
+  # resumes at most pace_max_step further on instead of jumping to the clock. A starved loop then shifts
+  # the grippers by at most pace_lead x holding speed (20 ms x 75 mm/s = 1.5 mm, inside
+  # hold_distance_tolerance) instead of stall x speed; the phase ends that much later. Wall clock only
+  # (the lockstep workcell's streams cannot be starved in simulated time). pace_lead 0: off.
+  pace_lead: 0.02                # [s] (two command periods: the partner's report is <= 1 period + transport old)
+  pace_max_step: 0.02            # [s] progress one 10 ms command may add (two periods)
 
 # Position verification before the descent (issue 16; improved mode only: the paper mode never verifies).
 # After the approach the left hand camera, ~0.23 m above the markers at the left pre-grasp pose (both

@@ -26,7 +26,8 @@ Time comes from an injected :class:`Clock` (``now()`` in seconds; ROS time in th
 clock in the tests); the MWFA wait for M2 runs on it too (a clock's optional ``join(thread,
 timeout)``: in the simulated workcell the auxiliary's answer is awaited in simulated seconds,
 however fast or slow the simulation runs). The limbs' ``stream_trajectory(times, positions, start)`` take and return
-times in the same seconds. Joint angles rad, SDK order. Failures are typed
+times in the same seconds; in holding phases both sides add ``pace=<M1 sequence>`` (the two streams
+then pace each other: :mod:`dualgrasp.robot.pacing`). Joint angles rad, SDK order. Failures are typed
 (:class:`dualgrasp.control.outcomes.Failure`); the messages are for people.
 """
 from __future__ import annotations
@@ -289,6 +290,13 @@ class StaleWatchdog:
         return None
 
 
+def _paced(sequence: int, holding: bool) -> dict:
+    """The stream's keywords: while both grippers hold the object, each arm's stream is paced by
+    the other's (``pace``: the phase's M1 sequence; :mod:`dualgrasp.robot.pacing`), so a starved
+    streaming loop cannot pull the grippers apart; both sides decide it from M1's ``holding``."""
+    return {"pace": int(sequence)} if holding else {}
+
+
 def _first_fault(checks) -> Optional[Fault]:
     for check in checks:
         fault = check()
@@ -420,7 +428,7 @@ class AuxMotionServer:
                                  rate=s.watch_rate, checks=checks, wake=self.wake)
         try:
             with watchdog:
-                first, _ = self.limb.stream_trajectory(times, positions, start)
+                first, _ = self.limb.stream_trajectory(times, positions, start, **_paced(req.sequence, req.holding))
             reply.start_stamp = first
         except Aborted as exc:
             _hold(self.limb, self.log)
@@ -586,7 +594,8 @@ class PhaseExecutor:
         first = None
         try:
             with watchdog:
-                first, _ = self.left.stream_trajectory(phase.times, phase.left, start)
+                first, _ = self.left.stream_trajectory(phase.times, phase.left, start,
+                                                       **_paced(self.sequence, holding))
             fault = _finish_arm(self.left, phase.left[-1], self.settings, holding)
         except Stalled as exc:
             fault = watchdog.fault or Fault(Failure.ARM_FAILED, f"left arm: {exc}")

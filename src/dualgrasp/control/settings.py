@@ -200,6 +200,8 @@ class ControllerSettings:
     heartbeat_rate: float
     peer_timeout: float
     max_command_gap: float
+    pace_lead: float
+    pace_max_step: float
 
     def __post_init__(self):
         self.sync_mode = sync.parse_sync_mode(self.sync_mode)

@@ -85,6 +85,7 @@ from dualgrasp.robot.spec import (ACCEPTED_SOFTWARE_VERSIONS, ENABLE_TOPIC, GRIP
                                   SOFTWARE_VERSION_PARAM, STOP_TOPIC, arm_joint_names, check_side, gripper_namespace,
                                   ik_service_name, limb_namespace)
 from dualgrasp.robot.messages import pose_msg
+from dualgrasp.robot.pacing import CoupledPace
 from dualgrasp.robot.sim_time import clock_s, lockstep, sleep_s, uses_sim_time
 from dualgrasp.robot.state import Readiness, RobotStatus, SoftwareVersion, check_software_version
 from dualgrasp.transforms import transform_from_pose
@@ -304,7 +305,8 @@ class Limb:
         self._abort.set()
 
     def stream_trajectory(self, times, positions, start_stamp: rospy.Time, rate: float = 100.0,
-                          raw: bool = False, max_gap: Optional[float] = None) -> Tuple[rospy.Time, rospy.Time]:
+                          raw: bool = False, max_gap: Optional[float] = None,
+                          pace: Optional[CoupledPace] = None) -> Tuple[rospy.Time, rospy.Time]:
         """Send a joint trajectory as position commands at ``rate`` Hz.
 
         Args:
@@ -317,6 +319,9 @@ class Limb:
             max_gap: s; when the loop comes back more than this after its previous command (the
                 process was stopped or starved), it stops (Stalled) instead of commanding the
                 trajectory point it fell behind to (None: never).
+            pace: a :class:`~dualgrasp.robot.pacing.CoupledPace`: the trajectory is commanded at its
+                progress (paced by the other arm's stream while both hold one object) instead of
+                the clock; ignored on simulated time (None: the clock).
 
         Returns:
             (time of the first command, time of the last command) as rospy.Time.
@@ -349,6 +354,8 @@ class Limb:
                 raise Stalled(f"{self.side} trajectory stopped: the streaming loop stalled "
                               f"{(now - last).to_sec():.2f} s (limit {max_gap:.2f} s)", start=first, end=last)
             t = (now - start_stamp).to_sec()
+            if pace is not None:
+                t = pace.advance(t)
             q = np.array([np.interp(t, times, positions[:, j]) for j in range(7)])
             self.command_positions(q, raw=raw)
             if first is None:

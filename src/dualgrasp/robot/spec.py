@@ -16,6 +16,7 @@ __all__ = [
     "SIDES",
     "ARM_JOINT_SUFFIXES",
     "check_side",
+    "other_side",
     "arm_joint_names",
     "finger_joint_names",
     "JOINT_STATES_TOPIC",
@@ -177,6 +178,11 @@ def check_side(side: str) -> str:
     if side not in SIDES:
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
     return side
+
+
+def other_side(side: str) -> str:
+    """'right' for 'left' and 'left' for 'right'."""
+    return "right" if check_side(side) == "left" else "left"
 
 
 def arm_joint_names(side: str) -> List[str]:

@@ -38,7 +38,7 @@ from dualgrasp.robot.spec import SIDES
 from dualgrasp.ros.bringup import PlanningModels, PreflightVerdict, check_flag, robot_bringup
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, BothArmsReader,
                                       HeartbeatPublisher, RobotStateWatch, RosClock, SecondsLimb, heartbeat_clock,
-                                      motion_reply_msg, motion_request_from_msg, subscribe_heartbeat)
+                                      motion_reply_msg, motion_request_from_msg, stream_pacer, subscribe_heartbeat)
 from dualgrasp.ros.nodes import node_logger, run_node
 from dualgrasp.srv import ExecuteArmMotion
 
@@ -86,7 +86,7 @@ class AuxControllerNode:
         if params.wait_for_preflight:
             bringup.wait_for_preflight(PreflightVerdict())
         limb = SecondsLimb(Limb(side, timeout=ROBOT_TIMEOUT_S, stale_after_s=s.max_joint_state_age),
-                           max_gap=s.max_command_gap)
+                           max_gap=s.max_command_gap, pacer=stream_pacer(side, s))
         gripper = Gripper(side, timeout=ROBOT_TIMEOUT_S)
         bringup.wait_until_enabled()
         limb.set_speed_ratio(s.arm_speed_ratio)

@@ -3,6 +3,8 @@
 - :class:`RosClock`: the :class:`dualgrasp.control.dual_arm.Clock` on ROS time (sim time aware).
 - :class:`SecondsLimb`: a :class:`dualgrasp.robot.client.Limb` whose ``stream_trajectory`` takes
   and returns ROS times as float seconds, as the control layer expects.
+- :class:`StreamPacer`, :func:`stream_pacer`: the coupled pacing of the two arms' streams while
+  both grippers hold the object (:mod:`dualgrasp.robot.pacing`), on dualgrasp/stream_progress/<side>.
 - :func:`trajectory_msg`, :func:`motion_request_msg` / :func:`motion_request_from_msg`,
   :func:`motion_reply_msg` / :func:`motion_reply_from_msg`: M1 and M2
   (``dualgrasp/ExecuteArmMotion``) to and from :class:`~dualgrasp.control.dual_arm.MotionRequest`
@@ -36,16 +38,17 @@ from dualgrasp.control.outcomes import Failure
 from dualgrasp.control.safety import ControllerStatus, PeerWatch, WallClock, robot_state_fault
 from dualgrasp.control.verification import MarkerReading, VerificationError
 from dualgrasp.errors import Aborted, RobotFault
-from dualgrasp.msg import Heartbeat
+from dualgrasp.msg import Heartbeat, StreamProgress
 from dualgrasp.robot.messages import pose_msg
+from dualgrasp.robot.pacing import CoupledPace
 from dualgrasp.robot.sim_time import clock_s, lockstep, uses_sim_time
-from dualgrasp.robot.spec import JOINT_STATES_TOPIC, arm_joint_names
+from dualgrasp.robot.spec import JOINT_STATES_TOPIC, arm_joint_names, other_side
 from dualgrasp.srv import ExecuteArmMotion, ExecuteArmMotionRequest, ExecuteArmMotionResponse, VerifyMarkers
 from dualgrasp.transforms import transform_from_pose
 from dualgrasp.waiting import default_wall_limit
 
 __all__ = ["AUX_SERVICE", "ABORT_TOPIC", "HEARTBEAT_MAIN", "HEARTBEAT_AUX", "RosClock", "heartbeat_clock",
-           "SecondsLimb",
+           "SecondsLimb", "StreamPacer", "stream_pacer", "PROGRESS_TOPIC",
            "trajectory_msg", "motion_request_msg", "motion_request_from_msg", "motion_reply_msg",
            "motion_reply_from_msg", "AuxServiceCaller", "BothArmsReader", "HeartbeatPublisher",
            "heartbeat_msg", "status_from_heartbeat", "subscribe_heartbeat", "RobotStateWatch", "VERIFY_SERVICE",
@@ -57,6 +60,8 @@ JOIN_SLICE_S = 0.02  # RosClock.join re-checks ROS time this often [wall s]
 HEARTBEAT_MAIN = "dualgrasp/heartbeat/main"
 HEARTBEAT_AUX = "dualgrasp/heartbeat/aux"
 VERIFY_SERVICE = "dualgrasp/verify_markers"
+PACE_REPORT_S = 0.015  # a paced stream held back more than this is logged [s]
+PROGRESS_TOPIC = "dualgrasp/stream_progress/"  # + side: dualgrasp/StreamProgress of that arm's paced stream
 _MODE_CODES = {sync.SYNC_DELAY: ExecuteArmMotionRequest.SYNC_DELAY, sync.SYNC_STAMP: ExecuteArmMotionRequest.SYNC_STAMP}
 _MODE_NAMES = {v: k for k, v in _MODE_CODES.items()}
 
@@ -101,32 +106,100 @@ def heartbeat_clock():
     return RosClock() if lockstep().enabled else WallClock()
 
 
+class StreamPacer:
+    """This arm's side of the coupled pacing (:mod:`dualgrasp.robot.pacing`): a
+    :class:`~dualgrasp.robot.pacing.CoupledPace` per holding phase, its progress published on
+    ``dualgrasp/stream_progress/<side>`` and the partner's read from ``.../<partner side>``.
+    Reports that arrive before this arm's phase began are kept (the last few sequences), so a
+    partner that started first is not taken for one at 0."""
+
+    KEEP = 4  # sequences whose partner reports are remembered
+
+    def __init__(self, side: str, partner_side: str, lead: float, max_step: float):
+        self.side = side
+        self.lead = float(lead)
+        self.max_step = float(max_step)
+        self._lock = threading.Lock()
+        self._reports: dict = {}
+        self._current = None
+        self._pub = rospy.Publisher(PROGRESS_TOPIC + side, StreamProgress, queue_size=10, tcp_nodelay=True)
+        self._sub = rospy.Subscriber(PROGRESS_TOPIC + partner_side, StreamProgress, self._on_report, queue_size=10,
+                                     tcp_nodelay=True)
+
+    def _on_report(self, msg) -> None:
+        seq, progress = int(msg.sequence), float(msg.progress)
+        with self._lock:
+            self._reports[seq] = max(progress, self._reports.get(seq, progress))
+            for old in sorted(self._reports)[:-self.KEEP]:
+                del self._reports[old]
+            pace = self._current
+        if pace is not None:
+            pace.partner(seq, progress)
+
+    def _publish(self, sequence: int, progress: float) -> None:
+        msg = StreamProgress(sequence=int(sequence), progress=float(progress))
+        msg.header.stamp = rospy.Time.now()
+        try:
+            self._pub.publish(msg)
+        except rospy.ROSException:  # shutting down: the stream stops on its own
+            pass
+
+    def phase(self, sequence: int) -> CoupledPace:
+        """The pace of this arm's stream in phase ``sequence``."""
+        pace = CoupledPace(sequence, self.lead, self.max_step, self._publish)
+        with self._lock:
+            self._current = pace
+            known = self._reports.get(int(sequence))
+        if known is not None:
+            pace.partner(sequence, known)
+        return pace
+
+
+def stream_pacer(side: str, settings) -> Optional[StreamPacer]:
+    """The :class:`StreamPacer` of ``side`` from ControllerSettings (``pace_lead``,
+    ``pace_max_step``), or None when pacing is off (``pace_lead`` 0) or on simulated time."""
+    if settings.pace_lead <= 0 or uses_sim_time():
+        return None
+    return StreamPacer(side, other_side(side), settings.pace_lead, max(settings.pace_max_step, 1e-3))
+
+
 class SecondsLimb:
     """A Limb whose trajectory start and command times are float seconds of ROS time; every
     other attribute is the wrapped limb's. ``max_gap`` [s] goes to every stream (a loop that
-    stalled longer stops instead of jumping ahead; None: never)."""
+    stalled longer stops instead of jumping ahead; None: never); ``pacer`` (a
+    :class:`StreamPacer`, None: none) paces the streams that ask for it."""
 
-    def __init__(self, limb, max_gap: Optional[float] = None):
+    def __init__(self, limb, max_gap: Optional[float] = None, pacer: Optional[StreamPacer] = None):
         self._limb = limb
         self._max_gap = max_gap
+        self._pacer = pacer
 
     def __getattr__(self, name):
         return getattr(self._limb, name)
 
-    def stream_trajectory(self, times, positions, start: float):
+    def stream_trajectory(self, times, positions, start: float, pace: Optional[int] = None):
         """``Limb.stream_trajectory`` from ``start`` [s]; returns (first, last command) [s].
+        ``pace``: the M1 sequence of a holding phase, whose stream is paced by the other arm's
+        (with a pacer; None: the clock).
 
         Raises:
             Aborted: with ``start`` / ``end`` in seconds (or None).
             RobotFault: ROS refused to publish (shutdown, closed publisher).
         """
         kwargs = {} if self._max_gap is None else {"max_gap": self._max_gap}
+        paced = None
+        if pace is not None and self._pacer is not None:
+            paced = kwargs["pace"] = self._pacer.phase(pace)
         try:
             first, last = self._limb.stream_trajectory(times, positions, rospy.Time.from_sec(float(start)), **kwargs)
         except Aborted as exc:
             raise type(exc)(str(exc), start=_seconds(exc.start), end=_seconds(exc.end)) from None
         except rospy.ROSException as exc:
             raise RobotFault(str(exc)) from None
+        finally:
+            if paced is not None and paced.held_back > PACE_REPORT_S:
+                rospy.loginfo("%s arm stream paced by the other arm's: up to %.0f ms behind the clock (sequence %d)",
+                              self._limb.side, 1000 * paced.held_back, paced.sequence)
         return first.to_sec(), last.to_sec()
 
 

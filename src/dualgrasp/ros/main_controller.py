@@ -58,7 +58,8 @@ from dualgrasp.robot.spec import SIDES
 from dualgrasp.ros.bringup import PlanningModels, PreflightVerdict, check_flag, robot_bringup
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, VERIFY_SERVICE,
                                       AuxServiceCaller, BothArmsReader, HeartbeatPublisher, RobotStateWatch, RosClock,
-                                      SecondsLimb, VerifierCaller, heartbeat_clock, subscribe_heartbeat)
+                                      SecondsLimb, VerifierCaller, heartbeat_clock, stream_pacer,
+                                      subscribe_heartbeat)
 from dualgrasp.ros.nodes import node_logger, run_node
 
 __all__ = ["MainControllerParams", "MainControllerNode", "GraspGoals", "grasp_request", "grasp_result_msg", "main"]
@@ -209,7 +210,7 @@ class MainControllerNode:
         if params.wait_for_preflight:
             bringup.wait_for_preflight(PreflightVerdict())
         left = SecondsLimb(Limb("left", timeout=ROBOT_TIMEOUT_S, stale_after_s=s.max_joint_state_age),
-                           max_gap=s.max_command_gap)
+                           max_gap=s.max_command_gap, pacer=stream_pacer("left", s))
         right = SecondsLimb(Limb("right", timeout=ROBOT_TIMEOUT_S, stale_after_s=s.max_joint_state_age))  # read only
         gripper = Gripper("left", timeout=ROBOT_TIMEOUT_S)
         grippers = {"left": gripper, "right": Gripper("right", timeout=ROBOT_TIMEOUT_S)}  # the right: read only

@@ -75,7 +75,7 @@ from typing import Dict, List, Mapping, Optional, Tuple
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dualgrasp.robot.spec import FINGER_TRAVEL_M  # one finger's travel (the gripper the mock simulates)
+from dualgrasp.robot.spec import FINGER_TRAVEL_M, other_side  # the travel: one finger's (the mock's gripper)
 from dualgrasp.sim.errors import WorldErrors
 from dualgrasp.sim.scene import BarObject, Scene
 from dualgrasp.transforms import compose, invert_transform, make_transform, wrap_angle
@@ -790,7 +790,7 @@ class World:
     def _try_latch(self, side: str, gi: GripperInput) -> None:
         if gi.gap < self.tol.edge_thickness:
             return  # the fingers are too closed to straddle any rib
-        other = self._clamps[_other(side)]
+        other = self._clamps[other_side(side)]
         for name, st in self.objects.items():
             for end in self._ends[name]:
                 if other is not None and other.end is end:
@@ -807,7 +807,7 @@ class World:
         st = self.objects[clamp.end.object_name]
         if self.errors is not None:
             self._pad_shift(st, gi, self.errors.object_shift_close_sd_m)
-        other = self._clamps[_other(side)]
+        other = self._clamps[other_side(side)]
         both = other is not None and other.clamped and other.end.object_name == st.name
         if not both:
             if st.status is ObjectStatus.RESTING:
@@ -925,10 +925,10 @@ class World:
                 st.release_lift = float(st.T_base_object[2, 3] - (self.table_z + self._bars[st.name].height))
             st.T_base_object = rest_pose(st.T_base_object, self.table_z, self._bars[st.name].height)
             st.T_left_object = st.T_left_right = None
-            other = self._clamps[_other(side)]
+            other = self._clamps[other_side(side)]
             if other is not None and other.clamped and other.end.object_name == st.name:
-                st.status, st.single_side = ObjectStatus.SINGLE, _other(side)
-                st.single_start = self._single_start(st, other, self._inputs[_other(side)])
+                st.status, st.single_side = ObjectStatus.SINGLE, other_side(side)
+                st.single_start = self._single_start(st, other, self._inputs[other_side(side)])
             else:
                 st.status = ObjectStatus.RESTING
             st.release_time = t
@@ -1002,7 +1002,3 @@ def _side(side: str) -> str:
     if side not in SIDES:
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
     return side
-
-
-def _other(side: str) -> str:
-    return "right" if side == "left" else "left"

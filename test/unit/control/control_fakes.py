@@ -46,6 +46,7 @@ class FakeLimb:
         self.commands = []
         self.aborted = False
         self.fail_stream = None  # an exception stream_trajectory raises
+        self.paces = []          # the ``pace`` of each stream (None: not paced)
 
     def joint_names(self):
         return [f"{self.side}_{j}" for j in ARM_SUFFIXES]
@@ -56,7 +57,8 @@ class FakeLimb:
     def joint_state_age(self):
         return self.age if self.updated is None else self.clock.now() - self.updated
 
-    def stream_trajectory(self, times, positions, start):
+    def stream_trajectory(self, times, positions, start, pace=None):
+        self.paces.append(pace)
         self.clock.sleep_until(start)
         if self.aborted:
             raise Aborted(f"{self.side} trajectory aborted", start=None)
@@ -121,7 +123,8 @@ class StreamingLimb(FakeLimb):
         self.hold_s = hold_s
         self._aborted = threading.Event()
 
-    def stream_trajectory(self, times, positions, start):
+    def stream_trajectory(self, times, positions, start, pace=None):
+        self.paces.append(pace)
         self.clock.sleep_until(start)
         self._aborted.clear()
         self.aborted = False

@@ -362,6 +362,21 @@ def test_m1_carries_the_hold_reference_and_close_open_set_it(clock, model):
     opened = Phase("release", close.times, close.left, close.right, close.path_left, close.path_right, "open")
     left.q, right.q = Q0_LEFT.copy(), Q0_RIGHT.copy()
     assert ex.run(opened).success and not hold.active
+    # only the holding phase's stream is paced by the other arm's, under its M1 sequence
+    assert left.paces == [None, req.sequence, None]
+
+
+@pytest.mark.parametrize("holding", [False, True])
+def test_aux_paces_its_stream_only_while_holding(limits, clock, model, holding):
+    arms = _Arms()
+    hold = HoldWatch(model.fk, arms, HoldTolerances.from_settings(SETTINGS))
+    limb = FakeLimb(clock=clock)
+    server = AuxMotionServer(limb, FakeGripper(), limits, SETTINGS, clock, hold=hold)
+    req = _m1(clock, 5)
+    if holding:
+        req.holding, req.hold_reference = True, hold.measure()
+    assert server.handle(req).success
+    assert limb.paces == [5 if holding else None]
 
 
 def test_hold_breach_mid_phase_stops_both_arms(model):

@@ -1,5 +1,7 @@
 """M1/M2 conversions of dualgrasp.ros.control_io (no master): the service's failure constants
 mirror dualgrasp.control.outcomes.Failure, and requests and replies survive the round trip."""
+import types
+
 import numpy as np
 import pytest
 import rospy
@@ -68,8 +70,9 @@ class _Limb:
         self.error = error
         self.calls = []
 
-    def stream_trajectory(self, times, positions, start_stamp):
+    def stream_trajectory(self, times, positions, start_stamp, **kwargs):
         self.calls.append(start_stamp)
+        self.kwargs = kwargs
         if self.error is not None:
             raise self.error
         return start_stamp, start_stamp + rospy.Duration(0.5)
@@ -89,6 +92,27 @@ def test_seconds_limb_converts_times_and_errors():
     assert err.value.start == pytest.approx(3.5) and err.value.end is None
     with pytest.raises(RobotFault, match="publisher closed"):
         io.SecondsLimb(_Limb(rospy.ROSException("publisher closed"))).stream_trajectory([0.0], np.zeros((1, 7)), 1.0)
+
+
+class _Pacer:
+    def __init__(self):
+        self.phases = []
+
+    def phase(self, sequence):
+        self.phases.append(sequence)
+        return types.SimpleNamespace(sequence=sequence, held_back=0.0)
+
+
+def test_seconds_limb_paces_only_the_streams_that_ask_with_a_pacer():
+    pacer = _Pacer()
+    limb = io.SecondsLimb(_Limb(), max_gap=0.2, pacer=pacer)
+    limb.stream_trajectory([0.0, 0.5], np.zeros((2, 7)), 1.0)
+    assert limb._limb.kwargs == {"max_gap": 0.2} and pacer.phases == []
+    limb.stream_trajectory([0.0, 0.5], np.zeros((2, 7)), 1.0, pace=12)
+    assert limb._limb.kwargs["pace"].sequence == 12 and limb._limb.kwargs["max_gap"] == 0.2 and pacer.phases == [12]
+    unpaced = io.SecondsLimb(_Limb())  # no pacer (pacing off, or simulated time): the clock
+    unpaced.stream_trajectory([0.0, 0.5], np.zeros((2, 7)), 1.0, pace=12)
+    assert unpaced._limb.kwargs == {}
 
 
 def test_motion_request_round_trip_with_the_hold_reference():
