@@ -7,8 +7,9 @@ A suite that fails is run once more, and the test passes only if that second run
 failure is reported as a pytest warning (it shows in the summary) and written to
 ``$ROS_HOME/rostest_retries.log``. Why: the wall-clock workcell suites run a whole simulated Baxter
 (a 100 Hz mock, the renderer, perception, two controllers streaming one arm each) on a 2-core
-machine, and the holding watch stops a grasp when one arm's streaming loop is starved for a few
-tens of ms (the README's known limits). A suite that fails twice is a failure.
+machine: a starved process can still miss a heartbeat or a joint-state deadline (the watches stop
+the grasp, safely), and a starved mock applies one arm's commands late. A suite that fails twice is
+a failure.
 """
 import os
 import pathlib
@@ -20,13 +21,6 @@ import pytest
 SUITES = sorted(pathlib.Path(__file__).parent.joinpath("rostest").glob("*.test"))
 SUITE_TIMEOUT_S = 300
 RUNS = 2  # a first run and, after a failure, one more
-#: Suites that fail more often than the retry covers, with the reason: they still run, a pass is a
-#: pass, two failures are reported as xfail (not hidden: the summary counts them) until fixed.
-UNRELIABLE = {
-    "real_robot_grasp": "a wall-clock grasp through dualgrasp.launch (preflight, perception, both controllers, "
-                        "the mock, the renderer) on 2 cores: the holding watch stops the lift or place at 2.2-4.6 mm "
-                        "when one arm's streaming loop is starved (two processes stream one arm each; issue 14)",
-}
 
 
 def run_suite(suite):
@@ -60,6 +54,4 @@ def test_rostest_suite(suite):
         if attempt < RUNS:
             log_retry(suite, out)
             warnings.warn(f"rostest {suite.name} failed on run {attempt} of {RUNS}, run again: {out[-300:]}")
-    if suite.stem in UNRELIABLE:
-        pytest.xfail(f"{suite.name} failed {RUNS} times, known unreliable: {UNRELIABLE[suite.stem]}")
     pytest.fail(f"rostest {suite.name} failed {RUNS} times; the last run:\n{out[-6000:]}")
