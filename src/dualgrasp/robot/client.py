@@ -357,7 +357,14 @@ class Limb:
             if pace is not None:
                 t = pace.advance(t)
             q = np.array([np.interp(t, times, positions[:, j]) for j in range(7)])
+            if max_gap is not None and (rospy.Time.now() - now).to_sec() > max_gap:
+                # stopped between reading the clock and sending (SIGSTOP, starvation): this point is stale
+                raise Stalled(f"{self.side} trajectory stopped: the streaming loop stalled "
+                              f"{(rospy.Time.now() - now).to_sec():.2f} s before sending (limit {max_gap:.2f} s)",
+                              start=first, end=last)
             self.command_positions(q, raw=raw)
+            if pace is not None:
+                pace.report()
             if first is None:
                 first = now
             last = now

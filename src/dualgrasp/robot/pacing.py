@@ -15,7 +15,7 @@ each tick
     p <- min(p + min(dt, max_step), p_partner + lead, t)
 
 where ``dt`` is the clock time since the previous tick and ``p_partner`` the partner's last
-published progress (0 until its first message). So:
+published progress (0 until its first message); ``p`` is published once its command went out. So:
 
 - nothing is starved: ``p`` = ``t`` (a tick is 10 ms, the partner's report a tick old, ``lead``
   above that), the trajectory is streamed exactly as planned;
@@ -85,8 +85,8 @@ class CoupledPace:
         return self._progress
 
     def advance(self, t: float) -> float:
-        """The trajectory time [s] to command at clock time ``t`` [s after the start stamp] (>= 0); the
-        progress is published to the partner."""
+        """The trajectory time [s] to command at clock time ``t`` [s after the start stamp] (>= 0).
+        Call :meth:`report` once it was commanded."""
         t = max(0.0, float(t))
         if self._progress is None:
             p = min(t, self.partner_progress + self.lead)
@@ -96,5 +96,10 @@ class CoupledPace:
         p = max(p, self._progress or 0.0)  # progress never goes back
         self._progress, self._last_clock = p, t
         self.held_back = max(self.held_back, t - p)
-        self._publish(self.sequence, p)
         return p
+
+    def report(self) -> None:
+        """Tell the partner the progress commanded last (after the command went out: the partner
+        never paces itself by a point this arm has not been sent)."""
+        if self._progress is not None:
+            self._publish(self.sequence, self._progress)

@@ -51,6 +51,7 @@ def run(starved=None, ticks=400, lead=LEAD, max_step=MAX_STEP):
             if sent[side] and sent[side][-1][1] >= END:
                 continue  # this stream ended
             sent[side].append((t, pair.paces[side].advance(t)))
+            pair.paces[side].report()
         pair.deliver()
     return sent, pair
 
@@ -125,8 +126,10 @@ def test_each_command_is_published_with_the_sequence():
     published = []
     pace = CoupledPace(9, LEAD, MAX_STEP, lambda seq, p: published.append((seq, p)))
     pace.partner(9, 1.0)
+    pace.report()  # nothing commanded yet: nothing to tell
     for t in (0.0, 0.01, 0.02):
         pace.advance(t)
+        pace.report()
     assert published == [(9, 0.0), (9, pytest.approx(0.01)), (9, pytest.approx(0.02))]
 
 
