@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 export PATH := /usr/bin:/bin:/usr/sbin:/sbin:$(PATH)
 
-.PHONY: all setup setup-hands build demo demo-perception test lint clean
+.PHONY: all setup setup-hands build demo demo-perception screenshot test lint clean
 
 all: test
 
@@ -23,6 +23,12 @@ demo: setup
 # The perception library alone on synthetic marker corners (no ROS master).
 demo-perception: setup
 	@source tools/env.sh && rosrun dualgrasp perception_demo
+
+# Optional (needs rviz and Xvfb, not installed by setup: apt-get install -y --no-install-recommends rviz xvfb):
+# an rviz screenshot of a simulated grasp at its pre-grasp poses -> docs/images/rviz_grasp.png
+# (tools/rviz_screenshot.sh; ERRORS as for demo, default baxter).
+screenshot: setup
+	@ERRORS="$(ERRORS)" bash tools/rviz_screenshot.sh
 
 test: setup
 	@bash tools/run_tests.sh

@@ -18,7 +18,8 @@
        perception, hands, controllers   include those parts (true)
        mode, n_frames, depth_model, camera_calibration   passed to perception.launch
        sync_mode, ik, verify passed to controllers.launch (verify: the position verification, '' = grasp.yaml's)
-       gui                   rviz (false)
+       gui                   rviz (false) with config/sim.rviz: the robot, the TRUE table and bars
+                             (/dualgrasp/sim/visualization) beside the estimated targets, the hand camera's detections
        control_nice          niceness of the mock and the controllers (-5; needs root, else 0)
        errors, errors_seed   error profile of the true robot and world (ideal, baxter, harsh or a YAML
                              file, config/sim_errors/) and its seed ('' = the mock's config: ideal,
@@ -124,5 +125,5 @@
     <arg name="nice" value="$(arg control_nice)"/>
   </include>
 
-  <node if="$(arg gui)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/dualgrasp.rviz"/>
+  <node if="$(arg gui)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/sim.rviz"/>
 </launch>
