@@ -5,7 +5,8 @@
 # grasp targets, the hand camera's detections), sends one grasp goal (`rosrun dualgrasp grasp`),
 # waits until the grasp reaches PHASE (default descend: both arms at their pre-grasp poses over the
 # bar, the camera still seeing both markers), grabs the screen (Xvfb's framebuffer file, converted by
-# tools/xwd_to_png.py) and shuts everything down.
+# tools/xwd_to_png.py), prints how far each estimated grasp point is from its TRUE marker centre
+# (the error the picture shows; sim_world's truth) and shuts everything down.
 #
 #   bash tools/rviz_screenshot.sh [OUT.png]      # default docs/images/rviz_grasp.png
 #
@@ -139,4 +140,28 @@ sleep "$SETTLE_S"
 # ---- the screen -> PNG ----
 mkdir -p "$(dirname "$OUT")"
 /usr/bin/python3 tools/xwd_to_png.py "$WORK/Xvfb_screen0" "$OUT" || fail "screen grab"
-say "wrote $OUT ($(du -k "$OUT" | cut -f1) KB) after $((SECONDS - start)) s; shutting down"
+say "wrote $OUT ($(du -k "$OUT" | cut -f1) KB) after $((SECONDS - start)) s"
+
+# ---- what the picture shows: the estimated grasp points against the true marker centres ----
+# (the simulated truth, sim_world's dualgrasp/sim/truth_json: this harness may read it, as the judge does)
+print_error() {
+  timeout 30 /usr/bin/python3 - <<'PY'
+import json
+import numpy as np
+import rospy
+from std_msgs.msg import String
+from dualgrasp.msg import GraspTargetArray
+rospy.init_node("rviz_screenshot_error", anonymous=True, disable_signals=True)
+targets = rospy.wait_for_message("/dualgrasp/targets", GraspTargetArray, timeout=20.0)
+truth = json.loads(rospy.wait_for_message("/dualgrasp/sim/truth_json", String, timeout=20.0).data)
+centres = {m["id"]: np.array(m["center_base"]) for m in truth["markers"]}
+for t in targets.targets:
+    for side, pose, marker_id in (("left", t.left, t.left_id), ("right", t.right, t.right_id)):
+        p = pose.position
+        d = 1000.0 * (np.array([p.x, p.y, p.z]) - centres[marker_id])
+        print(f"[rviz_screenshot] target {t.index} {side} grasp point (marker {marker_id}) - true marker centre: "
+              f"dx {d[0]:+.1f} dy {d[1]:+.1f} dz {d[2]:+.1f} mm, |d| {np.linalg.norm(d):.1f} mm")
+PY
+}
+print_error || say "(could not read the targets and the truth for the error printout)"
+say "shutting down"
