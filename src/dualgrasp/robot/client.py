@@ -406,6 +406,14 @@ class Limb:
             NotEnabled: /robot/state reports disabled or stopped.
         """
         target = self._as_q(positions)
+        reached, error_report = self._reach_checks(target, threshold)
+        on_wait = (lambda: self.command_positions(target)) if resend else None
+        wait_for(reached, timeout, rate=100.0, description=error_report, on_wait=on_wait,
+                 **_ON_ROBOT_CLOCK)
+        return self.joint_positions()
+
+    def _reach_checks(self, target: np.ndarray, threshold: float):
+        """(reached(), error_report()) of a wait for ``target`` (7,) within ``threshold`` rad."""
         threshold = check_positive(threshold, "threshold")
 
         def reached():
@@ -420,16 +428,29 @@ class Limb:
             j = int(np.argmax(err))
             return (f"the {self.side} arm to reach its target within {threshold:.4g} rad "
                     f"(largest error {err[j]:.4g} rad on {self._names[j]})")
-
-        on_wait = (lambda: self.command_positions(target)) if resend else None
-        wait_for(reached, timeout, rate=100.0, description=error_report, on_wait=on_wait,
-                 **_ON_ROBOT_CLOCK)
-        return self.joint_positions()
+        return reached, error_report
 
     def move_to_positions(self, positions, threshold: float = JOINT_THRESHOLD_RAD, timeout: float = 15.0):
-        """Command ``positions`` at 100 Hz until reached (speed set by the speed ratio)."""
-        self.command_positions(positions)
-        return self.wait_until_reached(positions, threshold, timeout, resend=True)
+        """Command ``positions`` at 100 Hz until reached (speed set by the speed ratio): one
+        command per cycle, the first at once. Raises as :meth:`wait_until_reached`.
+
+        Never two commands back to back: the command publisher keeps only the latest message
+        (queue_size 1), so the first of two could be dropped unsent. On the simulated workcell's
+        lockstep clock the loop is an actor, as a trajectory stream is: one command per tick,
+        counted in the ack that waits for the next tick, so the clock never passes a tick before
+        the robot has its command, and a command is never sent before the last one arrived (a
+        counted command that never arrives holds the clock until it is forgiven: 10 s a move)."""
+        if not lockstep().enabled:
+            return self.wait_until_reached(positions, threshold, timeout, resend=True)
+        target = self._as_q(positions)
+        reached, error_report = self._reach_checks(target, threshold)
+        with lockstep().actor(f"{self.side}_move") as actor:
+            def next_tick(seconds):
+                actor.wait_until(rospy.get_time() + seconds)   # None on shutdown: wait_for sees it
+
+            wait_for(reached, timeout, rate=100.0, description=error_report, clock=clock_s, sleep=next_tick,
+                     on_wait=lambda: self._command(target, False, defer_count=actor.active))
+        return self.joint_positions()
 
 
 # ----------------------------------------------------------------------------------- Gripper

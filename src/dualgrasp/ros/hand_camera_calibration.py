@@ -147,7 +147,12 @@ def write_outputs(out_dir, result: HandCameraCalibration, roi: tuple, sensor_siz
 
 class LiveCapture:
     """The robot's side of a :class:`CaptureSession`: the latest synchronised image + camera_info
-    and tf2's ``base -> left_hand`` at the image stamp (ROS; built by :func:`run_live`)."""
+    and tf2's ``base -> left_hand`` at the image stamp (ROS; built by :func:`run_live`).
+
+    Its clock, sleep and waits are the robot's (:mod:`dualgrasp.robot.sim_time`): the wall clock on
+    the robot, simulated time in the simulated workcell, where the arm settles and the camera
+    delivers frames in simulated seconds however slowly the machine runs them (a wall backstop
+    remains)."""
 
     def __init__(self, image_topic: str, info_topic: str, base_frame: str, hand_frame: str, timeout_s: float = 5.0):
         import message_filters
@@ -172,10 +177,19 @@ class LiveCapture:
             self._latest = (image, info)
 
     def clock(self) -> float:
+        """ROS time now [s] (the image stamps' clock)."""
         return self._rospy.Time.now().to_sec()
+
+    def sleep(self, seconds: float) -> None:
+        """Sleep ``seconds`` of the robot's clock (the settling after a move)."""
+        from dualgrasp.robot.sim_time import sleep_s
+        from dualgrasp.waiting import default_wall_limit
+
+        sleep_s(seconds, wall_cap=default_wall_limit(seconds))
 
     def __call__(self, after_s: float) -> Capture:
         from dualgrasp.robot.messages import matrix_from_transform
+        from dualgrasp.robot.sim_time import clock_s, sleep_s
         from dualgrasp.ros import conversions as ros_conv
         from dualgrasp.waiting import wait_for
 
@@ -183,7 +197,8 @@ class LiveCapture:
             with self._lock:
                 return self._latest is not None and self._latest[0].header.stamp.to_sec() > after_s
 
-        wait_for(fresh, self.timeout_s, description="a hand camera image stamped after the arm settled")
+        wait_for(fresh, self.timeout_s, description="a hand camera image stamped after the arm settled",
+                 clock=clock_s, sleep=sleep_s)
         with self._lock:
             image_msg, info = self._latest
         stamp = image_msg.header.stamp
@@ -216,13 +231,14 @@ def calibrate_captures(captures: Sequence[Capture], board: BoardGeometry, detect
 def run_live(model: RobotModel, board: BoardGeometry, detector, settings: HandEyeSettings, view_settings,
              move_to: Callable, capture: Callable, current_q: np.ndarray, out_dir, settle_s: float,
              sensor_size: tuple, clock: Callable[[], float] = time.time, log: Callable[..., None] = print,
-             dry_run: bool = False) -> int:
+             dry_run: bool = False, sleep: Callable[[float], None] = time.sleep) -> int:
     """The whole live calibration (see the module docstring); returns the exit code.
 
     Args:
         model: the robot's URDF model (IK for the views, the nominal camera).
-        move_to, capture, clock: see :class:`CaptureSession`; current_q: the arm's angles now (the
-            reference view's IK seed).
+        move_to, capture, clock, sleep: see :class:`CaptureSession` (on the robot the clock the
+            image stamps are in and a sleep on it: :class:`LiveCapture`'s); current_q: the arm's
+            angles now (the reference view's IK seed).
         dry_run: generate and log the views, do not move.
     """
     from dualgrasp.robot.view_poses import generate_view_poses
@@ -238,7 +254,7 @@ def run_live(model: RobotModel, board: BoardGeometry, detector, settings: HandEy
             v.tilt_deg[0], v.tilt_deg[1], v.roll_deg)
     if dry_run:
         return 0
-    session = CaptureSession(move_to, capture, settle_s, clock=clock, log=log)
+    session = CaptureSession(move_to, capture, settle_s, clock=clock, sleep=sleep, log=log)
     try:
         captures = session.record(views)
         move_to(current_q)

@@ -1,4 +1,4 @@
-"""dualgrasp.robot.client Gripper and RobotEnable against a fake robot (no ROS master).
+"""dualgrasp.robot.client Gripper, RobotEnable and Limb against a fake robot (no ROS master).
 
 The fake IO plays the robot synchronously: a command published on the gripper's command topic
 changes its EndEffectorState at once and echoes the command's sequence, as the real robot does
@@ -15,7 +15,12 @@ from baxter_core_msgs.msg import AssemblyState, EndEffectorCommand, EndEffectorS
 
 from dualgrasp.errors import (EstopEngaged, NotEnabled, RobotFault, SoftwareVersionMismatch,  # noqa: E402
                               WaitTimeout)
-from dualgrasp.robot.client import Gripper, RobotEnable  # noqa: E402
+import numpy as np  # noqa: E402
+import rospy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from dualgrasp.robot import client  # noqa: E402
+from dualgrasp.robot.client import Gripper, Limb, RobotEnable  # noqa: E402
 from dualgrasp.robot.end_effector import GripperParameters, load_gripper_config  # noqa: E402
 from dualgrasp.robot.spec import (ENABLE_TOPIC, GRIPPER_DEAD_ZONE_PCT, RESET_TOPIC, ROBOT_STATE_TOPIC,  # noqa: E402
                                   SOFTWARE_VERSION_PARAM, STOP_TOPIC, gripper_namespace)
@@ -257,3 +262,109 @@ def test_software_version_from_the_parameter():
     assert missing.software_version() is None
     with pytest.raises(SoftwareVersionMismatch, match="not set"):
         missing.check_software_version()
+
+
+# ----------------------------------------------------------------------------------------- Limb
+class FakeArm:
+    """The left arm behind rospy.Publisher / rospy.Subscriber stand-ins: its joint states come
+    back at once; it reaches the commanded angles after ``moves_after`` commands. ``events``
+    records each command published and each sleep of the waits, in order."""
+
+    def __init__(self, moves_after=3):
+        self.q = np.zeros(7)
+        self.moves_after, self.events, self.callbacks = moves_after, [], {}
+
+    def publisher(self, name, msg_type, **kwargs):
+        arm = self
+
+        class Pub:
+            resolved_name = "/" + name.lstrip("/")
+
+            def publish(self, msg):
+                if name.endswith("joint_command"):
+                    arm.events.append("command")
+                    if arm.events.count("command") >= arm.moves_after:
+                        arm.q = np.array(msg.command)
+                        arm.state()
+
+            def get_num_connections(self):
+                return 1
+        return Pub()
+
+    def subscriber(self, name, msg_type, callback, *args, **kwargs):
+        self.callbacks[name] = callback
+        if msg_type is JointState:
+            self.state()
+        return object()
+
+    def state(self):
+        names = client.arm_joint_names("left")
+        msg = JointState(name=names, position=self.q.tolist(), velocity=[0.0] * 7)
+        for name, cb in self.callbacks.items():
+            if name.endswith("joint_states"):
+                cb(msg)
+
+
+def test_move_to_positions_never_sends_two_commands_back_to_back(monkeypatch):
+    # the command publisher keeps only the latest message (queue_size 1): of two commands published
+    # back to back the first may be dropped unsent, and on the simulated workcell's lockstep clock a
+    # counted command that never arrives holds the clock for 10 s (calibrate_hand_camera's moves)
+    arm = FakeArm()
+    monkeypatch.setattr(rospy, "Publisher", arm.publisher)
+    monkeypatch.setattr(rospy, "Subscriber", arm.subscriber)
+    monkeypatch.setitem(client._ON_ROBOT_CLOCK, "sleep", lambda s: arm.events.append("sleep"))
+    limb = Limb("left")
+    target = np.full(7, 0.1)
+    np.testing.assert_allclose(limb.move_to_positions(target), target)
+    assert arm.events[0] == "command" and arm.events.count("command") == 3, arm.events
+    assert all(not (a == b == "command") for a, b in zip(arm.events, arm.events[1:])), arm.events
+
+
+class FakeLockstep:
+    """The lockstep client of a process on the simulated workcell's clock: records counts and the
+    actor's acks into ``arm.events``; each ack's wait moves the fake ROS time one tick on."""
+
+    enabled = True
+
+    def __init__(self, arm):
+        self.arm, self.now = arm, 1000.0
+        self.counts = []
+
+    def produced(self, topic, publisher=None, defer=False):
+        self.counts.append(defer)
+
+    def actor(self, name, wake=None, paired=False):
+        lock = self
+
+        class Actor:
+            active = True
+
+            def wait_until(self, t, should_stop=None, produce=None):
+                lock.arm.events.append("tick")
+                lock.now = t
+                return t
+
+            def __enter__(self):
+                lock.arm.events.append(f"join {name}")
+                return self
+
+            def __exit__(self, *exc):
+                lock.arm.events.append("leave")
+                return False
+        return Actor()
+
+
+def test_move_to_positions_on_the_lockstep_clock_is_an_actor_one_command_per_tick(monkeypatch):
+    arm = FakeArm()
+    clock = FakeLockstep(arm)
+    monkeypatch.setattr(rospy, "Publisher", arm.publisher)
+    monkeypatch.setattr(rospy, "Subscriber", arm.subscriber)
+    monkeypatch.setattr(rospy, "get_time", lambda: clock.now)
+    monkeypatch.setattr(client, "clock_s", lambda: clock.now)
+    monkeypatch.setattr(client, "lockstep", lambda: clock)
+    limb = Limb("left")
+    target = np.full(7, -0.2)
+    np.testing.assert_allclose(limb.move_to_positions(target), target)
+    # joined, then each command acked with the wait for the next tick (10 ms on), the count carried by that ack
+    assert arm.events == ["join left_move"] + ["command", "tick"] * 3 + ["leave"], arm.events
+    assert clock.counts == [True, True, True] and clock.now == pytest.approx(1000.03)

@@ -71,11 +71,12 @@ def arm():
 
 
 def test_live_session_recovers_an_injected_camera_offset(arm, tmp_path):
-    logs = []
+    logs, slept = [], []
     code = run_live(arm.nominal, arm.board, make_detector(arm.detector_config), load_hand_eye_settings(),
-                    load_view_settings(count=10), arm.move_to, arm.capture, SEED_Q, tmp_path, 0.0, (1280, 800),
-                    clock=arm.clock, log=lambda fmt, *a: logs.append(fmt % a))
+                    load_view_settings(count=10), arm.move_to, arm.capture, SEED_Q, tmp_path, 0.25, (1280, 800),
+                    clock=arm.clock, log=lambda fmt, *a: logs.append(fmt % a), sleep=slept.append)
     assert code == 0, logs
+    assert slept == [0.25] * 10    # the settling after each view's move, on the sleep given (the robot's clock)
     assert arm.moves == 11 and np.allclose(arm.q, SEED_Q)            # 10 views, then back where it started
     data = yaml.safe_load((tmp_path / "camera_to_hand.yaml").read_text())
     T = np.eye(4)
