@@ -18,6 +18,10 @@ checks what the tool wrote:
   principal point within :data:`PP_TOL_PX` and the true focal lengths within :data:`FOCAL_TOL_PCT`;
 - DIR/reprojection_errors.png exists.
 
+The refusal of poor data (exit code 2, nothing written) is not run here: another start of the tool
+costs ~45 s of the suite's time on a loaded machine; test/unit/ros/test_hand_camera_calibration.py
+drives it (run_live with too few views).
+
 Tolerances: with no arm error the floor of bench/results/hand_camera_calibration.md is zero, and
 the bench's ``ideal`` rows at 10 views reach 0.015 (worst 0.023) mm / 0.001 (0.002) deg, principal
 point 0.007 (0.012) px, focal 0.0036 (0.0046) %; the tolerances are the issue's targets for that
@@ -69,12 +73,16 @@ def _transform_from_file(doc):
 
 
 class HandCameraCalibrationCheck(unittest.TestCase):
-    def test_recovers_injected_camera_offset(self):
+    @classmethod
+    def setUpClass(cls):
         rospy.init_node("test_hand_camera_calibration")
+        cls.scene = load_scene(rospy.get_param("~scene"))
+        cls.T_true = cls.true_camera_in_hand()
+
+    def test_recovers_injected_camera_offset(self):
         views = int(rospy.get_param("~views"))
-        scene = load_scene(rospy.get_param("~scene"))
+        scene, T_true = self.scene, self.T_true
         self.check_scene_holds_the_board(scene)
-        T_true = self.true_camera_in_hand()
         T_nominal = nominal_camera_in_hand(load_urdf())
         inj_mm, inj_rad = pose_error(T_nominal, T_true)
         self.assertGreater(1e3 * inj_mm, MIN_INJECTED_MM)
@@ -83,8 +91,8 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         out = tempfile.mkdtemp(prefix="dualgrasp_hand_camera_")
         self.addCleanup(shutil.rmtree, out, True)
         t0 = time.monotonic()
-        log = self.run_tool(["roslaunch", "dualgrasp", "calibrate_hand_camera.launch", f"out:={out}",
-                             f"views:={views}"])
+        _, log = self.run_tool(["roslaunch", "dualgrasp", "calibrate_hand_camera.launch", f"out:={out}",
+                                f"views:={views}"])
         wall = time.monotonic() - t0
         for name in ("camera_to_hand.yaml", "camera_calibration.yaml", "reprojection_errors.png"):
             self.assertTrue(os.path.isfile(os.path.join(out, name)), f"{name} not written:\n{log}")
@@ -132,15 +140,16 @@ class HandCameraCalibrationCheck(unittest.TestCase):
             want = np.linalg.norm(board.tag_center(i)[:2] - board.tag_center(board.ids[0])[:2])
             self.assertAlmostEqual(np.linalg.norm(centres[i] - centres[board.ids[0]]), want, delta=1e-5)
 
-    def true_camera_in_hand(self):
+    @classmethod
+    def true_camera_in_hand(cls):
         """The true ``T_hand_camera`` (4, 4): the URDF's camera moved by the mock's sampled camera
         error (its robot_errors document), checked against the truth channel's true camera and
         tf's hand (the arm itself has no error in this profile)."""
         docs = []
-        rospy.Subscriber("/" + ERRORS_TOPIC, String, lambda m: docs.append(json.loads(m.data)))
+        errors_sub = rospy.Subscriber("/" + ERRORS_TOPIC, String, lambda m: docs.append(json.loads(m.data)))
         truth = TruthBuffer("/dualgrasp/sim/robot_truth")
         tf = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
-        tf2_ros.TransformListener(tf)
+        listener = tf2_ros.TransformListener(tf)
         wait_for(lambda: docs and truth.received, 60.0, description="the mock's robot errors and truth")
         sample = docs[-1]["sample"]
         offset = make_transform(Rotation.from_euler("xyz", sample["camera_rpy_rad"]["left"]).as_matrix(),
@@ -150,11 +159,14 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         T_base_camera, stamp = truth.pose("left_hand_camera", None)
         hand = tf.lookup_transform("base", "left_hand", stamp, rospy.Duration(10.0))
         T_seen = invert_transform(matrix_from_transform(hand.transform)) @ T_base_camera
-        self.assertLess(1e3 * pose_error(T_seen, T_true)[0], TRUTH_AGREEMENT_MM)
+        for sub in (errors_sub, truth._sub, listener):   # 100 Hz of truth and /tf: not for the rest of the test
+            sub.unregister()
+        agreement_mm = 1e3 * pose_error(T_seen, T_true)[0]
+        assert agreement_mm < TRUTH_AGREEMENT_MM, f"errors document and truth channel differ by {agreement_mm} mm"
         return T_true
 
     def run_tool(self, command):
-        """Run ``command`` (the calibration tool) to its end; returns its output (printed)."""
+        """Run ``command`` (the calibration tool) to its end; returns (exit code, output) (printed)."""
         try:
             proc = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                   timeout=CALIBRATION_TIMEOUT_S)
@@ -163,7 +175,7 @@ class HandCameraCalibrationCheck(unittest.TestCase):
                       f"{(exc.stdout or b'').decode(errors='replace')}")
         log = proc.stdout.decode(errors="replace")
         print(log, flush=True)
-        return log
+        return proc.returncode, log
 
     @staticmethod
     def tool_summary(log):

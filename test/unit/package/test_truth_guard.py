@@ -42,7 +42,10 @@ PIPELINE = ["perception", "control", "robot", "ros.main_controller", "ros.aux_co
             "ros.marker_detector", "ros.control_io", "ros.grasp_client", "ros.conversions", "ros.localize_bag",
             "ros.depth_calibration", "ros.preflight", "script:main_controller_node", "script:aux_controller_node",
             "script:target_localizer_node", "script:marker_detector_node", "script:hand_detector_node",
-            "script:grasp", "script:preflight", "script:localize_bag", "script:calibrate_depth"]
+            "script:grasp", "script:preflight", "script:localize_bag", "script:calibrate_depth",
+            # the hand camera calibration runs on the real robot: it sees tf and images only (its rostest's
+            # judge, test/rostest/hand_camera_calibration_check.py, reads the truth; tests are not guarded)
+            "ros.hand_camera_calibration", "script:calibrate_hand_camera"]
 
 
 def _units():
