@@ -37,7 +37,7 @@ from dualgrasp.robot.view_poses import ViewPose
 from dualgrasp.transforms import invert_transform, make_transform
 
 __all__ = ["EXIT_REFUSED", "Capture", "CaptureSession", "locate_board", "sensor_camera", "write_outputs",
-           "nominal_camera_in_hand", "LiveCapture", "calibrate_captures", "run_live"]
+           "nominal_camera_in_hand", "LiveCapture", "usable_image", "calibrate_captures", "run_live"]
 
 #: Exit code when the calibration is refused (poor data): nothing is written.
 EXIT_REFUSED = 2
@@ -193,14 +193,16 @@ class LiveCapture:
         from dualgrasp.ros import conversions as ros_conv
         from dualgrasp.waiting import wait_for
 
+        def has_tf(stamp):
+            return self.buffer.can_transform(self.base_frame, self.hand_frame, stamp)
+
         def fresh():
             with self._lock:
-                return self._latest is not None and self._latest[0].header.stamp.to_sec() > after_s
+                latest = self._latest
+            return usable_image(latest, after_s, has_tf)
 
-        wait_for(fresh, self.timeout_s, description="a hand camera image stamped after the arm settled",
-                 clock=clock_s, sleep=sleep_s)
-        with self._lock:
-            image_msg, info = self._latest
+        image_msg, info = wait_for(fresh, self.timeout_s, clock=clock_s, sleep=sleep_s, description=(
+            f"a hand camera image stamped after the arm settled, with tf's {self.hand_frame} at its stamp"))
         stamp = image_msg.header.stamp
         try:
             tf = self.buffer.lookup_transform(self.base_frame, self.hand_frame, stamp,
@@ -210,6 +212,18 @@ class LiveCapture:
         roi = (info.roi.x_offset, info.roi.y_offset, info.roi.width, info.roi.height)
         return Capture(ros_conv.image_to_numpy(image_msg), matrix_from_transform(tf.transform), stamp.to_sec(),
                        ros_conv.camera_model_from_info(info), roi)
+
+
+def usable_image(latest, after_s: float, has_tf: Callable[[object], bool]):
+    """``latest`` (an (Image, CameraInfo) pair, or None) when its image is stamped after
+    ``after_s`` [s] and ``has_tf(stamp)`` says tf holds the hand pose at that stamp, else None.
+
+    Why the tf: a listener keeps what came after it started, so the first images after the tool
+    starts may be older than its tf history and can never be placed (tf2: extrapolation into the
+    past); the next image can. An image whose tf has not come yet is waited for the same way."""
+    if latest is None or latest[0].header.stamp.to_sec() <= after_s:
+        return None
+    return latest if has_tf(latest[0].header.stamp) else None
 
 
 def calibrate_captures(captures: Sequence[Capture], board: BoardGeometry, detector, settings: HandEyeSettings

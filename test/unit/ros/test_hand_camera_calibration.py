@@ -17,7 +17,7 @@ from dualgrasp.perception.markers import make_detector
 from dualgrasp.robot.kinematics import load_urdf
 from dualgrasp.robot.view_poses import ViewPose, load_view_settings
 from dualgrasp.ros.hand_camera_calibration import (EXIT_REFUSED, Capture, CaptureSession, nominal_camera_in_hand,
-                                                   run_live, sensor_camera)
+                                                   run_live, sensor_camera, usable_image)
 from dualgrasp.sim.errors import TrueRobot, load_profile, sample_robot_errors
 from dualgrasp.sim.hand_eye_experiment import SEED_Q, board_scene, default_calibration_error
 from dualgrasp.sim.render import SceneRenderer
@@ -133,3 +133,18 @@ def test_sensor_camera_shifts_a_window_back():
     full = sensor_camera(cam, (320, 200, 640, 400), (1280, 800))
     assert (full.cx, full.cy, full.fx, full.width, full.height) == (651.3, 405.8, 403.0, 1280, 800)
     assert sensor_camera(cam, (0, 0, 0, 0), (1280, 800)) is cam
+
+
+def test_an_image_is_used_only_after_the_settling_and_with_tf_at_its_stamp():
+    from types import SimpleNamespace
+
+    def pair(t):
+        return (SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(to_sec=lambda: t))), "info")
+
+    tf_from = 10.0                       # the listener's tf history starts here
+    has_tf = lambda stamp: stamp.to_sec() >= tf_from  # noqa: E731
+    assert usable_image(None, 5.0, has_tf) is None
+    assert usable_image(pair(5.0), 5.0, has_tf) is None          # not after the settling
+    assert usable_image(pair(9.99), 5.0, has_tf) is None         # older than tf's history: wait for the next
+    latest = pair(10.5)
+    assert usable_image(latest, 5.0, has_tf) is latest
