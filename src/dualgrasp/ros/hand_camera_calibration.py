@@ -37,7 +37,7 @@ from dualgrasp.robot.view_poses import ViewPose
 from dualgrasp.transforms import invert_transform, make_transform
 
 __all__ = ["EXIT_REFUSED", "Capture", "CaptureSession", "locate_board", "sensor_camera", "write_outputs",
-           "nominal_camera_in_hand", "LiveCapture", "calibrate_captures", "run_live"]
+           "nominal_camera_in_hand", "LiveCapture", "usable_image", "calibrate_captures", "run_live"]
 
 #: Exit code when the calibration is refused (poor data): nothing is written.
 EXIT_REFUSED = 2
@@ -147,7 +147,12 @@ def write_outputs(out_dir, result: HandCameraCalibration, roi: tuple, sensor_siz
 
 class LiveCapture:
     """The robot's side of a :class:`CaptureSession`: the latest synchronised image + camera_info
-    and tf2's ``base -> left_hand`` at the image stamp (ROS; built by :func:`run_live`)."""
+    and tf2's ``base -> left_hand`` at the image stamp (ROS; built by :func:`run_live`).
+
+    Its clock, sleep and waits are the robot's (:mod:`dualgrasp.robot.sim_time`): the wall clock on
+    the robot, simulated time in the simulated workcell, where the arm settles and the camera
+    delivers frames in simulated seconds however slowly the machine runs them (a wall backstop
+    remains)."""
 
     def __init__(self, image_topic: str, info_topic: str, base_frame: str, hand_frame: str, timeout_s: float = 5.0):
         import message_filters
@@ -172,20 +177,32 @@ class LiveCapture:
             self._latest = (image, info)
 
     def clock(self) -> float:
+        """ROS time now [s] (the image stamps' clock)."""
         return self._rospy.Time.now().to_sec()
+
+    def sleep(self, seconds: float) -> None:
+        """Sleep ``seconds`` of the robot's clock (the settling after a move)."""
+        from dualgrasp.robot.sim_time import sleep_s
+        from dualgrasp.waiting import default_wall_limit
+
+        sleep_s(seconds, wall_cap=default_wall_limit(seconds))
 
     def __call__(self, after_s: float) -> Capture:
         from dualgrasp.robot.messages import matrix_from_transform
+        from dualgrasp.robot.sim_time import clock_s, sleep_s
         from dualgrasp.ros import conversions as ros_conv
         from dualgrasp.waiting import wait_for
 
+        def has_tf(stamp):
+            return self.buffer.can_transform(self.base_frame, self.hand_frame, stamp)
+
         def fresh():
             with self._lock:
-                return self._latest is not None and self._latest[0].header.stamp.to_sec() > after_s
+                latest = self._latest
+            return usable_image(latest, after_s, has_tf)
 
-        wait_for(fresh, self.timeout_s, description="a hand camera image stamped after the arm settled")
-        with self._lock:
-            image_msg, info = self._latest
+        image_msg, info = wait_for(fresh, self.timeout_s, clock=clock_s, sleep=sleep_s, description=(
+            f"a hand camera image stamped after the arm settled, with tf's {self.hand_frame} at its stamp"))
         stamp = image_msg.header.stamp
         try:
             tf = self.buffer.lookup_transform(self.base_frame, self.hand_frame, stamp,
@@ -195,6 +212,18 @@ class LiveCapture:
         roi = (info.roi.x_offset, info.roi.y_offset, info.roi.width, info.roi.height)
         return Capture(ros_conv.image_to_numpy(image_msg), matrix_from_transform(tf.transform), stamp.to_sec(),
                        ros_conv.camera_model_from_info(info), roi)
+
+
+def usable_image(latest, after_s: float, has_tf: Callable[[object], bool]):
+    """``latest`` (an (Image, CameraInfo) pair, or None) when its image is stamped after
+    ``after_s`` [s] and ``has_tf(stamp)`` says tf holds the hand pose at that stamp, else None.
+
+    Why the tf: a listener keeps what came after it started, so the first images after the tool
+    starts may be older than its tf history and can never be placed (tf2: extrapolation into the
+    past); the next image can. An image whose tf has not come yet is waited for the same way."""
+    if latest is None or latest[0].header.stamp.to_sec() <= after_s:
+        return None
+    return latest if has_tf(latest[0].header.stamp) else None
 
 
 def calibrate_captures(captures: Sequence[Capture], board: BoardGeometry, detector, settings: HandEyeSettings
@@ -216,13 +245,14 @@ def calibrate_captures(captures: Sequence[Capture], board: BoardGeometry, detect
 def run_live(model: RobotModel, board: BoardGeometry, detector, settings: HandEyeSettings, view_settings,
              move_to: Callable, capture: Callable, current_q: np.ndarray, out_dir, settle_s: float,
              sensor_size: tuple, clock: Callable[[], float] = time.time, log: Callable[..., None] = print,
-             dry_run: bool = False) -> int:
+             dry_run: bool = False, sleep: Callable[[float], None] = time.sleep) -> int:
     """The whole live calibration (see the module docstring); returns the exit code.
 
     Args:
         model: the robot's URDF model (IK for the views, the nominal camera).
-        move_to, capture, clock: see :class:`CaptureSession`; current_q: the arm's angles now (the
-            reference view's IK seed).
+        move_to, capture, clock, sleep: see :class:`CaptureSession` (on the robot the clock the
+            image stamps are in and a sleep on it: :class:`LiveCapture`'s); current_q: the arm's
+            angles now (the reference view's IK seed).
         dry_run: generate and log the views, do not move.
     """
     from dualgrasp.robot.view_poses import generate_view_poses
@@ -238,7 +268,7 @@ def run_live(model: RobotModel, board: BoardGeometry, detector, settings: HandEy
             v.tilt_deg[0], v.tilt_deg[1], v.roll_deg)
     if dry_run:
         return 0
-    session = CaptureSession(move_to, capture, settle_s, clock=clock, log=log)
+    session = CaptureSession(move_to, capture, settle_s, clock=clock, sleep=sleep, log=log)
     try:
         captures = session.record(views)
         move_to(current_q)
