@@ -68,6 +68,13 @@ controller:
   max_joint_state_age: 0.25      # joint states older than this are stale [s]
   skew_threshold: 0.002          # onset distance for the skew measurement [rad]
   tracking_tolerance: 0.15       # main stops both arms when either arm is this far off its plan [rad] (0: off)
+  # An arm that does not move at all while its plan moves it (it ignores its commands, or is blocked) is found
+  # long before it is tracking_tolerance off: once the plan had moved an arm by motion_watch_distance (largest
+  # joint, from where it stood at the phase start) motion_watch_lag before the newest joint state, the arm must
+  # have moved by half of that, else the main stops both arms (TRACKING). The lag covers a streaming loop's stall
+  # (max_command_gap) and the servo's response; half the distance stays clear of sensor noise and sag.
+  motion_watch_distance: 0.02    # [rad] (0: off)
+  motion_watch_lag: 0.3          # [s]
   ik: local                      # local (RobotModel) | service (Baxter IK service)
   arm_speed_ratio: 0.6           # robot position-mode speed cap, above the plan's speed_ratio so streamed
                                  # trajectories are tracked without lag (SDK set_speed_ratio)

@@ -12,7 +12,8 @@
   auxiliary fails or times out it stops the left arm at once (and tells the auxiliary to stop);
   it never opens a gripper on failure.
 - :class:`StaleWatchdog`: stops motion when joint states go stale, an arm stops following its
-  plan, or one of the safety checks of :mod:`dualgrasp.control.safety` fires (robot e-stopped or
+  plan (or, :class:`~dualgrasp.control.safety.MotionWatch`, does not move at all while its plan
+  moves it), or one of the safety checks of :mod:`dualgrasp.control.safety` fires (robot e-stopped or
   disabled, the other controller silent, the held object's grips changing).
 
 Both sides watch each other and the held object while a phase runs (issue 17): the main checks
@@ -42,7 +43,7 @@ import numpy as np
 from dualgrasp.control import sync
 from dualgrasp.control.outcomes import PHASE_FAILURES, Failure, Fault, PhaseOutcome
 from dualgrasp.control.plan import Phase
-from dualgrasp.control.safety import ControllerStatus
+from dualgrasp.control.safety import ControllerStatus, MotionWatch
 from dualgrasp.control.settings import ControllerSettings
 from dualgrasp.control.vetting import check_trajectory
 from dualgrasp.errors import Aborted, DualgraspError, Stalled
@@ -614,11 +615,20 @@ class PhaseExecutor:
             return Fault(kind, f"the auxiliary controller reported failure: {call.reply.message}")
         return None
 
-    def _checks(self, phase: Phase, req: MotionRequest) -> list:
+    def _checks(self, phase: Phase, req: MotionRequest, start: float) -> list:
         checks = self._gate_checks()
         if req.holding:
             checks.append(self.hold.check)
-        return checks
+        return checks + self._motion_watches(phase, start)
+
+    def _motion_watches(self, phase: Phase, start: float) -> list:
+        """Both arms must move when their plans move them (built now: where they stand is the
+        reference)."""
+        s = self.settings
+        if s.motion_watch_distance <= 0:
+            return []
+        return [MotionWatch(limb, phase.times, q, start, self.clock, s.motion_watch_distance, s.motion_watch_lag)
+                for limb, q in ((self.right, phase.right), (self.left, phase.left))]
 
     def _tracks(self, phase: Phase, start: float) -> list:
         tol = self.settings.tracking_tolerance
@@ -656,7 +666,7 @@ class PhaseExecutor:
         call = self._start_aux(req)
         watchdog = StaleWatchdog([self.left, self.right], s.max_joint_state_age, lambda _m: self.stop(),
                                  clock=self.clock, rate=s.watch_rate, tracks=self._tracks(phase, start),
-                                 checks=self._checks(phase, req), wake=self.wake)
+                                 checks=self._checks(phase, req, start), wake=self.wake)
         left_first, left_fault = self._run_left(phase, start, watchdog, bool(req.holding))
         settle_timeout = s.settle_limits(bool(req.holding))[1]
         wait = max(0.0, start - self.clock.now()) + phase.duration + settle_timeout + s.aux_timeout_margin

@@ -18,6 +18,11 @@ cycle and stops both arms at the first fault.
   silent longer than ``peer_timeout`` [s] is :attr:`Failure.PEER_SILENT`.
 - :func:`robot_state_fault`: robot/state (AssemblyState, read by attribute) stopped
   (:attr:`Failure.ESTOP`) or not enabled (:attr:`Failure.DISABLED`).
+- :class:`MotionWatch`: an arm that does not move while its plan moves it (it ignores its
+  commands, or is blocked): once the plan, ``lag`` [s] before the measurement, had moved the arm
+  by ``distance`` [rad] from where it stood at the phase start (largest joint), the arm must have
+  moved by at least half of that (:attr:`Failure.TRACKING`). Found within ``lag`` of that point
+  of the plan, long before a fixed tracking tolerance is exceeded.
 - :class:`ControllerStatus`: what a controller's heartbeat says (the phase running, its M1
   sequence, whether it moves the held object).
 
@@ -39,7 +44,7 @@ from dualgrasp.robot.spec import (ESTOP_BUTTON_PRESSED, ESTOP_BUTTON_UNPRESSED, 
                                   ESTOP_SOURCE_NONE, ESTOP_SOURCE_USER, SIDES)
 from dualgrasp.validation import check_non_negative, check_transform
 
-__all__ = ["HoldTolerances", "HoldReference", "HoldWatch", "PeerWatch", "WallClock",
+__all__ = ["HoldTolerances", "HoldReference", "HoldWatch", "MotionWatch", "PeerWatch", "WallClock",
            "ControllerStatus", "relative_pose",
            "pose_deviation", "distance_change", "robot_state_fault"]
 
@@ -229,6 +234,66 @@ class HoldWatch:
                                            f"holding (tolerance {self.tolerances.slip:.1f} %): the object slips; "
                                            "both arms stopped")
         return None
+
+
+class MotionWatch:
+    """The check ``() -> Fault or None`` that an arm moves when its plan moves it.
+
+    The plan's displacement P(tau) = max over joints |q_plan(tau) - q_plan(0)| and its running
+    maximum are compared with the measured displacement M = the largest max-joint distance of a
+    measured sample from the arm's position when the watch was built (the phase start; the arm
+    stands there within start_position_tolerance, so the plan's first point is no reference for
+    small motions). With the measurement taken ``age`` s ago (the limb's joint-state age), the
+    arm must have moved at least half of ``distance`` once max P(tau <= now - age - lag) >=
+    ``distance``: an arm that merely lags (a streaming loop's stall, servo lag, up to ``lag``)
+    has moved by then, one that ignores its commands has not moved at all.
+
+    Args:
+        limb: reader with ``side``, ``joint_positions()`` (7,) [rad], ``joint_state_age()`` [s].
+        times (N,) [s from ``start``], positions (N, 7) [rad]: the arm's planned trajectory.
+        start: the trajectory's start [s] on ``clock``.
+        clock: ``now()`` [s].
+        distance: planned displacement that must show [rad] (0: off).
+        lag: how long the arm may lag its plan [s].
+    """
+
+    def __init__(self, limb, times, positions, start: float, clock, distance: float, lag: float):
+        self.limb = limb
+        self.times = np.asarray(times, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        self.positions = positions
+        self.start = float(start)
+        self.clock = clock
+        self.distance = check_non_negative(distance, "distance")
+        self.lag = check_non_negative(lag, "lag")
+        self._planned = np.maximum.accumulate(np.max(np.abs(positions - positions[0]), axis=1))
+        self._origin = np.asarray(limb.joint_positions(), dtype=float)
+        self.moved = 0.0  # the largest measured displacement so far [rad]
+
+    def planned(self, tau: float) -> float:
+        """The largest planned displacement up to ``tau`` s into the trajectory [rad]."""
+        if tau <= self.times[0]:
+            return 0.0
+        i = int(np.searchsorted(self.times, tau, side="right")) - 1
+        if i >= len(self.times) - 1:
+            return float(self._planned[-1])
+        q = np.array([np.interp(tau, self.times, self.positions[:, j]) for j in range(self.positions.shape[1])])
+        return max(float(self._planned[i]), float(np.max(np.abs(q - self.positions[0]))))
+
+    def __call__(self) -> Optional[Fault]:
+        if self.distance <= 0:
+            return None
+        q = np.asarray(self.limb.joint_positions(), dtype=float)
+        self.moved = max(self.moved, float(np.max(np.abs(q - self._origin))))
+        tau = self.clock.now() - self.start - max(float(self.limb.joint_state_age()), 0.0) - self.lag
+        planned = self.planned(tau)
+        if planned < self.distance or self.moved >= 0.5 * self.distance:
+            return None
+        return Fault(Failure.TRACKING,
+                     f"the {self.limb.side} arm does not move: its plan moved it {planned:.3f} rad by "
+                     f"t = {tau:.2f} s, it moved {self.moved:.3f} rad {self.lag:.2f} s later (at least "
+                     f"{0.5 * self.distance:.3f} rad expected): it ignores its commands or is blocked; "
+                     "both arms stopped")
 
 
 @dataclass(frozen=True)

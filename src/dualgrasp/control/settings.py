@@ -191,6 +191,8 @@ class ControllerSettings:
     max_joint_state_age: float
     skew_threshold: float
     tracking_tolerance: float
+    motion_watch_distance: float
+    motion_watch_lag: float
     ik: str
     arm_speed_ratio: float
     watch_rate: float

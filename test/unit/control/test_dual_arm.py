@@ -217,7 +217,7 @@ def _executor(clock, s=None, reply=None, error=None, block=None, recording=None,
     aux = FakeAux(right, reply, error, block)
     aborts = []
     ex = PhaseExecutor(left, FakeGripper("left"), right, aux, aborts.append, FakeRecorder(recording),
-                       s or settings(tracking_tolerance=0.0), clock, sequence_start=41)
+                       s or settings(tracking_tolerance=0.0, motion_watch_distance=0.0), clock, sequence_start=41)
     return ex, left, right, aux, aborts
 
 
@@ -250,7 +250,8 @@ def test_executor_runs_both_arms_from_one_stamp(clock):
 
 
 def test_executor_delay_mode(clock):
-    ex, left, *_ = _executor(clock, s=settings(sync_mode="delay", delay=0.2, tracking_tolerance=0.0))
+    ex, left, *_ = _executor(clock, s=settings(sync_mode="delay", delay=0.2, tracking_tolerance=0.0,
+                                               motion_watch_distance=0.0))
     t0 = clock.now()
     ex.run(_phase())
     req = ex.aux_call.requests[0]
@@ -300,7 +301,7 @@ def test_executor_aux_transport_error(clock):
 
 def test_executor_mwfa_timeout(clock):
     block = threading.Event()
-    s = settings(settle_timeout=0.05, aux_timeout_margin=0.05, tracking_tolerance=0.0)
+    s = settings(settle_timeout=0.05, aux_timeout_margin=0.05, tracking_tolerance=0.0, motion_watch_distance=0.0)
     ex, left, right, aux, aborts = _executor(clock, s=s, block=block)
     try:
         outcome = ex.run(_phase(duration=0.2))
@@ -379,7 +380,8 @@ def test_hold_breach_mid_phase_stops_both_arms(model):
 
     aborts = []
     ex = PhaseExecutor(left, FakeGripper("left"), right, aux, lambda seq: (aborts.append(seq), stopped.set()),
-                       FakeRecorder(), settings(tracking_tolerance=0.0), clock, sequence_start=7, hold=hold)
+                       FakeRecorder(), settings(tracking_tolerance=0.0, motion_watch_distance=0.0), clock,
+                       sequence_start=7, hold=hold)
     worker = threading.Timer(0.05, lambda: setattr(arms, "breach", True))  # 4 mm closer: a breach
     worker.start()
     t0 = time.monotonic()
@@ -397,7 +399,7 @@ def test_halt_stops_a_phase_and_refuses_the_next_until_resumed():
     right = FakeLimb("right", clock=clock)
     aborts = []
     ex = PhaseExecutor(left, FakeGripper("left"), right, FakeAux(right), aborts.append, FakeRecorder(),
-                       settings(tracking_tolerance=0.0), clock)
+                       settings(tracking_tolerance=0.0, motion_watch_distance=0.0), clock)
     threading.Timer(0.05, ex.halt).start()
     outcome = ex.run(_phase())
     assert outcome.failure == Failure.STOPPED and left.aborted and ex.halted
@@ -533,3 +535,54 @@ def test_aux_waits_with_the_phase_kind_limits(limits, clock, holding):
     req.holding = holding
     assert server.handle(req).success
     assert limb.waits == [SETTINGS.settle_limits(holding)]
+
+
+# ------------------------------------------------------------------------------------ an arm ignoring commands
+class IgnoringLimb(FakeLimb):
+    """An arm that ignores its commands: the stream runs (the fake clock moves 5 ms per 5 ms of
+    wall time, so the watchdog thread sees it) but the arm stands; ``stopped_at`` is the fake time
+    of the abort."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self._abort = threading.Event()
+        self.stopped_at = None
+
+    def stream_trajectory(self, times, positions, start):
+        self.clock.sleep_until(start)
+        first = self.clock.now()
+        while self.clock.now() < start + float(times[-1]):
+            if self._abort.wait(0.005):
+                self.stopped_at = self.clock.now()
+                from dualgrasp.errors import Aborted
+                raise Aborted("left trajectory aborted", start=first)
+            self.clock.advance(0.005)
+        return first, self.clock.now()
+
+    def abort(self):
+        self.aborted = True
+        self._abort.set()
+
+
+def test_executor_stops_an_arm_that_ignores_its_commands_long_before_the_tracking_tolerance(clock):
+    """The left arm's plan moves one joint 0.3 rad in 1 s (a retreat), the right arm stands; the
+    left arm ignores its commands. The shipped watches: the plan moved it 0.02 rad at 0.067 s, so
+    the motion watch stops both arms at 0.067 + 0.3 (lag) + 0.01 (joint-state age) = 0.377 s; the
+    0.15 rad tracking tolerance would be reached at 0.5 s."""
+    times = np.linspace(0.0, 1.0, 21)
+    L = np.repeat(Q0_LEFT[None], len(times), axis=0)
+    L[:, 1] += 0.3 * times
+    R = np.repeat(Q0_RIGHT[None], len(times), axis=0)
+    phase = Phase("retreat", times, L, R, L, R, "", False)
+    left, right = IgnoringLimb(side="left", clock=clock), FakeLimb("right", clock=clock)
+    aborts = []
+    ex = PhaseExecutor(left, FakeGripper("left"), right, FakeAux(right), aborts.append, FakeRecorder(), SETTINGS,
+                       clock, sequence_start=3)
+    start = clock.now() + SETTINGS.start_margin
+    outcome = ex.run(phase)
+    assert not outcome.success and outcome.failure == Failure.TRACKING
+    assert outcome.reason.startswith("phase retreat: the left arm does not move"), outcome.reason
+    # never early; the watchdog checks every 10 ms of wall time = 10 ms of fake time here, and a loaded
+    # machine may delay its thread: before the tracking tolerance is what is asserted
+    assert 0.377 - 0.005 <= left.stopped_at - start < 0.5
+    assert set(aborts) == {3}  # the auxiliary is told to stop that sequence

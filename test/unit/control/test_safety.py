@@ -256,3 +256,100 @@ def test_a_new_sample_wakes_the_watch_at_once(model):
         wake.set()
         assert fired.wait(2.0)
         assert time.monotonic() - t0 < 0.1
+
+
+# ------------------------------------------------------------------ an arm that does not move (MotionWatch)
+def _ramp(rate=0.2, duration=1.0, joint=0, q0=Q0_RIGHT):
+    """A plan moving one joint at ``rate`` rad/s from ``q0``: (times (N,), positions (N, 7))."""
+    times = np.linspace(0.0, duration, 21)
+    positions = np.repeat(np.asarray(q0, float)[None], len(times), axis=0)
+    positions[:, joint] += rate * times
+    return times, positions
+
+
+def _motion_watch(limb, times, positions, start, distance=0.02, lag=0.3):
+    from dualgrasp.control.safety import MotionWatch
+    return MotionWatch(limb, times, positions, start, limb.clock, distance, lag)
+
+
+def test_motion_watch_finds_an_arm_that_ignores_its_commands_before_the_tracking_tolerance():
+    clock = FakeClock()
+    limb = FakeLimb(clock=clock, age=0.01)  # stands still at Q0_RIGHT
+    times, positions = _ramp(rate=0.2)       # the plan has moved it 0.02 rad at 0.10 s
+    start = clock.now()
+    watch = _motion_watch(limb, times, positions, start)
+    tracking = StaleWatchdog([limb], 1.0, lambda m: None, clock=clock, track=(limb, times, positions, start, 0.15))
+    clock.advance(0.40)  # 0.10 s + lag 0.30 s + joint-state age 0.01 s = 0.41 s
+    assert watch() is None
+    clock.advance(0.02)
+    fault = watch()
+    assert fault.kind == Failure.TRACKING and fault.message.startswith("the right arm does not move")
+    assert "it ignores its commands or is blocked" in fault.message
+    assert tracking.check() is None  # 0.084 rad behind: the 0.15 rad tolerance is reached only at 0.75 s
+    assert watch.planned(0.10) == pytest.approx(0.02, abs=1e-12)
+
+
+def test_motion_watch_allows_for_the_joint_state_age():
+    clock = FakeClock()
+    limb = FakeLimb(clock=clock, age=0.2)   # the newest sample is 0.2 s old
+    times, positions = _ramp(rate=0.2)
+    watch = _motion_watch(limb, times, positions, clock.now())
+    clock.advance(0.59)                     # 0.10 + 0.30 + 0.20 = 0.60 s
+    assert watch() is None
+    clock.advance(0.02)
+    assert watch().kind == Failure.TRACKING
+
+
+@pytest.mark.parametrize("late_s", [0.0, 0.1, 0.25])
+def test_motion_watch_lets_a_lagging_arm_go_on(late_s):
+    """An arm that follows its plan ``late_s`` late (a streaming stall, servo lag), standing
+    0.025 rad off the plan's first point (within start_position_tolerance): never a fault."""
+    clock = FakeClock()
+    times, positions = _ramp(rate=0.2)
+    offset = np.full(7, 0.025)
+    limb = FakeLimb(clock=clock, q=positions[0] + offset, age=0.01)
+    start = clock.now()
+    watch = _motion_watch(limb, times, positions, start)
+    for t in np.arange(0.0, 1.6, 0.01):
+        clock.sleep_until(start + t)
+        tau = min(max(t - late_s, 0.0), 1.0)
+        limb.q = positions[0] + offset + np.array([np.interp(tau, times, positions[:, j]) - positions[0, j]
+                                                   for j in range(7)])
+        assert watch() is None, t
+
+
+def test_motion_watch_ignores_small_plans_and_can_be_off():
+    clock = FakeClock()
+    limb = FakeLimb(clock=clock)
+    small = _ramp(rate=0.015)              # 0.015 rad in all: below the 0.02 rad distance
+    big = _ramp(rate=0.5)
+    watches = [_motion_watch(limb, *small, clock.now()), _motion_watch(limb, *big, clock.now(), distance=0.0)]
+    clock.advance(5.0)
+    assert [w() for w in watches] == [None, None]
+
+
+def test_motion_watch_uses_the_largest_planned_motion_so_far():
+    """An out-and-back plan (0.05 rad out in 0.5 s, back at 1.0 s): an arm that stood still is
+    found also after the plan came back (the running maximum)."""
+    clock = FakeClock()
+    limb = FakeLimb(clock=clock, age=0.0)
+    times = np.array([0.0, 0.5, 1.0])
+    positions = np.repeat(Q0_RIGHT[None], 3, axis=0)
+    positions[1, 2] += 0.05
+    watch = _motion_watch(limb, times, positions, clock.now())
+    assert watch.planned(0.9) == pytest.approx(0.05) and watch.planned(2.0) == pytest.approx(0.05)
+    assert watch.planned(0.25) == pytest.approx(0.025)
+    clock.advance(1.5)
+    assert watch().kind == Failure.TRACKING
+
+
+def test_motion_watch_lets_an_arm_that_moved_then_stopped_to_the_tracking_check():
+    clock = FakeClock()
+    times, positions = _ramp(rate=0.2)
+    limb = FakeLimb(clock=clock, age=0.0)
+    watch = _motion_watch(limb, times, positions, clock.now())
+    limb.q = positions[0] + np.array([0.011, 0, 0, 0, 0, 0, 0])  # moved 0.011 rad, then blocked
+    assert watch() is None
+    limb.q = positions[0].copy()
+    clock.advance(1.0)
+    assert watch() is None  # it did move (half the distance): tracking_tolerance's case
