@@ -7,3 +7,7 @@ uint32 count               # +1 per beat
 string phase               # the phase running now ('' when idle)
 uint32 motion_sequence     # its M1 sequence number (0 when idle)
 bool holding               # the phase moves the object held by both grippers
+string task                 # main: what it runs ('grasp', 'release', 'move_to_start'; '' idle: between the
+                            # phases of a goal the phase is '' but the task is not)
+string peer_lost            # aux: its main fell silent while busy (which goal / phase; '' none), kept
+                            # until the next M1 it accepts: a restarted main reads what was interrupted

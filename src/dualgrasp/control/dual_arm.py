@@ -43,7 +43,7 @@ import numpy as np
 from dualgrasp.control import sync
 from dualgrasp.control.outcomes import PHASE_FAILURES, Failure, Fault, PhaseOutcome
 from dualgrasp.control.plan import Phase
-from dualgrasp.control.safety import ControllerStatus, MotionWatch
+from dualgrasp.control.safety import ControllerStatus, MotionWatch, PeerLossMonitor
 from dualgrasp.control.settings import ControllerSettings
 from dualgrasp.control.vetting import check_trajectory
 from dualgrasp.errors import Aborted, DualgraspError, Stalled
@@ -332,13 +332,30 @@ class AuxMotionServer:
         self._busy = threading.Lock()
         self._current_sequence = 0
         self._current: Optional[MotionRequest] = None
+        self.main_watch = PeerLossMonitor(peer, self.status) if peer is not None else None
 
     def status(self) -> ControllerStatus:
-        """What the heartbeat says: the phase running now (idle: '')."""
+        """What the heartbeat says: the phase running now (idle: '') and, once the main fell
+        silent while busy, that report (until the next M1 accepted)."""
+        lost = self.main_watch.lost if self.main_watch is not None else ""
         req = self._current
         if req is None:
-            return ControllerStatus()
-        return ControllerStatus(req.phase, int(req.sequence), bool(req.holding))
+            return ControllerStatus(peer_lost=lost)
+        return ControllerStatus(req.phase, int(req.sequence), bool(req.holding), peer_lost=lost)
+
+    def watch_main(self) -> Optional[str]:
+        """One look at the main's heartbeat (call it every heartbeat period, also between
+        phases): the main fell silent while it or this server was busy (any phase, holding or
+        not) -> a warning, once, and the report in the heartbeat; returned (else None). A phase
+        running here stops on the same silence (its watchdog); no gripper command runs after it
+        (the gate before the command)."""
+        if self.main_watch is None:
+            return None
+        report = self.main_watch.poll()
+        if report is not None:
+            self.log.warning("%s: its goal is lost; the %s arm holds where it is and runs no gripper command "
+                             "until a main controller sends a new phase", report, self.limb.side)
+        return report
 
     def abort(self, sequence: int = 0) -> None:
         """Stop the running trajectory (``sequence`` 0 = whatever runs)."""
@@ -413,6 +430,8 @@ class AuxMotionServer:
         self.last_sequence = req.sequence
         self._current_sequence = req.sequence
         self._current = req
+        if self.main_watch is not None:
+            self.main_watch.clear()  # a main commands again: a loss reported before is history
         if times.size == 1:  # a single point: hold it until its time
             times, positions = np.array([0.0, max(times[0], 0.01)]), np.repeat(positions, 2, axis=0)
         reply = MotionReply()

@@ -24,7 +24,11 @@ cycle and stops both arms at the first fault.
   moved by at least half of that (:attr:`Failure.TRACKING`). Found within ``lag`` of that point
   of the plan, long before a fixed tracking tolerance is exceeded.
 - :class:`ControllerStatus`: what a controller's heartbeat says (the phase running, its M1
-  sequence, whether it moves the held object).
+  sequence, whether it moves the held object, the main's task, the auxiliary's report of a lost
+  main).
+- :class:`PeerLossMonitor`: the other controller falling silent while busy (any phase or task,
+  holding or not), reported once; :func:`interrupted_goal_report`: what a restarted main says
+  about its predecessor from the auxiliary's heartbeat.
 
 Frames: ``T_left_right`` is the right gripper frame in the left gripper frame (``<side>_gripper``
 tips of the URDF), metres; rotations as angles [rad].
@@ -45,7 +49,7 @@ from dualgrasp.robot.spec import (ESTOP_BUTTON_PRESSED, ESTOP_BUTTON_UNPRESSED, 
 from dualgrasp.validation import check_non_negative, check_transform
 
 __all__ = ["HoldTolerances", "HoldReference", "HoldWatch", "MotionWatch", "PeerWatch", "WallClock",
-           "ControllerStatus", "relative_pose",
+           "ControllerStatus", "PeerLossMonitor", "interrupted_goal_report", "relative_pose",
            "pose_deviation", "distance_change", "robot_state_fault"]
 
 #: fk(side, q (7,)) -> T_base_gripper (4, 4)
@@ -299,11 +303,82 @@ class MotionWatch:
 @dataclass(frozen=True)
 class ControllerStatus:
     """What a controller's heartbeat says: the running phase ('' idle), its M1 sequence (0 idle)
-    and whether it moves the held object."""
+    and whether it moves the held object; ``task``: the main's motion ('grasp', 'release',
+    'move_to_start'; '' idle: also between the phases of a goal it is not idle); ``peer_lost``:
+    the auxiliary's report that its main fell silent while busy ('' none; kept until the next M1
+    it accepts, so a restarted main can read what was interrupted)."""
 
     phase: str = ""
     motion_sequence: int = 0
     holding: bool = False
+    task: str = ""
+    peer_lost: str = ""
+
+    @property
+    def busy(self) -> bool:
+        """Running a phase or a task."""
+        return bool(self.phase or self.task)
+
+    def describe(self) -> str:
+        """``grasp goal, phase release (sequence 12)`` and the like ('' when idle)."""
+        parts = [f"{self.task} {'goal' if self.task == 'grasp' else 'call'}"] if self.task else []
+        if self.phase:
+            parts.append(f"phase {self.phase} (sequence {self.motion_sequence})")
+        return ", ".join(parts)
+
+
+class PeerLossMonitor:
+    """The other controller falling silent while it was busy, reported once.
+
+    :meth:`poll` (a timer of the node, every heartbeat period) looks at ``peer``: silent beyond
+    its timeout while its last heartbeat said it ran a task or a phase (or while this controller
+    runs one, ``own()``), it returns the report once and keeps it in :attr:`lost` until
+    :meth:`clear`; a peer that beats again re-arms it. A peer that was idle when it fell silent
+    (a normal shutdown, not started yet) is not a loss.
+
+    Args:
+        peer: :class:`PeerWatch` of the other controller.
+        own: () -> this controller's :class:`ControllerStatus` (None: not considered).
+    """
+
+    def __init__(self, peer: "PeerWatch", own: Optional[Callable[[], "ControllerStatus"]] = None):
+        self.peer = peer
+        self.own = own
+        self.lost = ""
+        self._armed = True
+
+    def poll(self) -> Optional[str]:
+        """The report when the peer was just found lost, else None."""
+        fault = self.peer.check()
+        if fault is None:
+            self._armed = True
+            return None
+        if not self._armed:
+            return None
+        theirs = self.peer.status or ControllerStatus()
+        mine = self.own() if self.own is not None else ControllerStatus()
+        if not (theirs.busy or mine.busy):
+            return None
+        self._armed = False
+        silent = self.peer.silent_for()
+        what = theirs.describe() or "idle"
+        self.lost = (f"the {self.peer.name} fell silent during its {what} (no heartbeat for {silent:.2f} s, "
+                     f"limit {self.peer.timeout:.2f} s)" + (f" while this controller ran {mine.describe()}"
+                                                            if mine.busy else ""))
+        return self.lost
+
+    def clear(self) -> None:
+        """A new phase was accepted: what was lost is history."""
+        self.lost = ""
+
+
+def interrupted_goal_report(aux_status: Optional["ControllerStatus"]) -> str:
+    """What a (re)started main says about its predecessor from the auxiliary's heartbeat: '' when
+    nothing was interrupted (or no heartbeat is known)."""
+    if aux_status is None or not aux_status.peer_lost:
+        return ""
+    return (f"the previous main controller died mid-goal, its goal was interrupted: the auxiliary controller "
+            f"reports: {aux_status.peer_lost}")
 
 
 class WallClock:

@@ -41,7 +41,7 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
@@ -49,6 +49,7 @@ import numpy as np
 from dualgrasp.control.outcomes import Failure, PhaseOutcome
 from dualgrasp.control.plan import (GraspPlan, IKSolver, Phase, PlanTarget, hold_phase, plan_grasp, plan_joint_move,
                                     plan_release, reverse_phase)
+from dualgrasp.control.safety import ControllerStatus
 from dualgrasp.control.settings import ControllerSettings, GraspPlanConfig
 from dualgrasp.control.verification import (VerificationError, VerificationSettings, VerificationStatus,
                                             VerificationVerdict, verify_target)
@@ -217,6 +218,12 @@ class GraspSequencer:
     def running(self) -> str:
         """What runs now: 'grasp', 'move_to_start', 'release' or '' (idle)."""
         return self._running
+
+    def status(self) -> ControllerStatus:
+        """The main's heartbeat: the executor's phase and what runs (:attr:`running`), so a main
+        that dies between two phases of a goal is known to have died busy."""
+        status = getattr(self.executor, "status", None)
+        return replace(status() if status is not None else ControllerStatus(), task=self._running)
 
     def _begin(self, what: str) -> None:
         self._running = what

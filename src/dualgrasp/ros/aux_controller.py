@@ -6,7 +6,9 @@ Service ``dualgrasp/aux/execute`` (dualgrasp/ExecuteArmMotion): M1 -> M2. Topic
 watches the main: ``dualgrasp/heartbeat/main`` silent longer than ``controller/peer_timeout``
 during a phase stops the arm and skips the phase's gripper command; in holding phases it also
 watches the grippers' relative pose (M1's reference, both arms from /robot/joint_states) and its
-gripper's grip. Publishes ``dualgrasp/heartbeat/aux``.
+gripper's grip. A main that falls silent while busy (its heartbeat named a goal or a phase, or a
+phase runs here; holding or not, between phases too) is warned about once and reported in
+``peer_lost`` of ``dualgrasp/heartbeat/aux`` until the next M1 (a restarted main reads it).
 Private parameters (:class:`AuxControllerParams`): ``~side`` (right), ``~controller`` (the
 section of config/grasp.yaml, laid over the shipped file), ``~gripper`` (config/gripper.yaml) and
 ``~plan`` (checked, unused: the launch file loads the whole grasp.yaml), ``~wait_for_preflight``
@@ -102,6 +104,9 @@ class AuxControllerNode:
                                       log=log, peer=peer, hold=hold, robot_fault=RobotStateWatch(enable),
                                       wake=arms.new_sample)
         self.heartbeat = HeartbeatPublisher(HEARTBEAT_AUX, "aux", self.server.status, s.heartbeat_rate)
+        # the main falling silent while busy, between phases too: warned once, reported in the heartbeat
+        self.main_timer = rospy.Timer(rospy.Duration(1.0 / s.heartbeat_rate), lambda _e: self.server.watch_main(),
+                                      reset=True)
         rospy.Subscriber(ABORT_TOPIC, UInt32, lambda m: self.server.abort(m.data), queue_size=10)
         rospy.Service(AUX_SERVICE, ExecuteArmMotion, self.handle)
         rospy.loginfo("%s: %s arm ready on %s (sync mode from M1)", NAME, side, rospy.resolve_name(AUX_SERVICE))

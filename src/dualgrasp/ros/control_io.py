@@ -48,7 +48,8 @@ __all__ = ["AUX_SERVICE", "ABORT_TOPIC", "HEARTBEAT_MAIN", "HEARTBEAT_AUX", "Ros
            "SecondsLimb",
            "trajectory_msg", "motion_request_msg", "motion_request_from_msg", "motion_reply_msg",
            "motion_reply_from_msg", "AuxServiceCaller", "BothArmsReader", "HeartbeatPublisher",
-           "heartbeat_msg", "status_from_heartbeat", "subscribe_heartbeat", "RobotStateWatch", "VERIFY_SERVICE",
+           "heartbeat_msg", "status_from_heartbeat", "first_heartbeat", "subscribe_heartbeat", "RobotStateWatch",
+           "VERIFY_SERVICE",
            "VerifierCaller", "readings_from_response"]
 
 AUX_SERVICE = "dualgrasp/aux/execute"
@@ -298,13 +299,22 @@ class BothArmsReader:
 def heartbeat_msg(node: str, count: int, status: ControllerStatus, stamp: Optional[rospy.Time] = None) -> Heartbeat:
     """dualgrasp/Heartbeat of ``status`` (stamp: now by default)."""
     msg = Heartbeat(node=node, count=int(count), phase=status.phase, motion_sequence=int(status.motion_sequence),
-                    holding=bool(status.holding))
+                    holding=bool(status.holding), task=status.task, peer_lost=status.peer_lost)
     msg.header.stamp = rospy.Time.now() if stamp is None else stamp
     return msg
 
 
 def status_from_heartbeat(msg) -> ControllerStatus:
-    return ControllerStatus(msg.phase, int(msg.motion_sequence), bool(msg.holding))
+    return ControllerStatus(msg.phase, int(msg.motion_sequence), bool(msg.holding), msg.task, msg.peer_lost)
+
+
+def first_heartbeat(peer: PeerWatch, timeout: float) -> Optional[ControllerStatus]:
+    """The status of ``peer``'s first heartbeat, waiting up to ``timeout`` wall seconds (None:
+    none came)."""
+    deadline = time.monotonic() + float(timeout)
+    while peer.status is None and time.monotonic() < deadline and not rospy.is_shutdown():
+        time.sleep(0.02)
+    return peer.status
 
 
 class HeartbeatPublisher:

@@ -8,7 +8,11 @@ both arms mid-phase and ends it PREEMPTED, an object held stays held). Services 
 ``dualgrasp/move_to_start`` (both arms to the plan's start poses; refused while an object is held
 or an arm is below the approach height) and ``dualgrasp/release`` (put a held object down onto the
 table, open both grippers, up to the approach height). Subscribes ``dualgrasp/targets`` and
-``dualgrasp/heartbeat/aux``; publishes ``dualgrasp/heartbeat/main``. After every grasp that moved
+``dualgrasp/heartbeat/aux``; publishes ``dualgrasp/heartbeat/main`` (with the task it runs, so a main
+that dies between two phases is known to have died busy) and, latched, ``dualgrasp/main/state``
+(std_msgs/String: ``ready``, or ``ready; the previous main controller died mid-goal ...`` when the
+auxiliary's heartbeat reports that its previous main fell silent while busy; also logged as a
+warning). After every grasp that moved
 the arms it calls ``~selection_reset_service`` (std_srvs/Trigger, the localizer's Eq. 11
 selection; empty: never), so the next object is chosen afresh.
 
@@ -40,14 +44,14 @@ from typing import Mapping, Optional
 import actionlib
 import numpy as np
 import rospy
-from std_msgs.msg import UInt32
+from std_msgs.msg import String, UInt32
 from std_srvs.srv import Trigger, TriggerResponse
 
 from dualgrasp.config import check_keys, section
 from dualgrasp.control.dual_arm import PhaseExecutor
 from dualgrasp.control.outcomes import Failure
 from dualgrasp.control.plan import local_ik_solver, service_ik_solver
-from dualgrasp.control.safety import HoldTolerances, HoldWatch, PeerWatch
+from dualgrasp.control.safety import HoldTolerances, HoldWatch, PeerWatch, interrupted_goal_report
 from dualgrasp.control.sequencer import GraspRequest, GraspResult, GraspSequencer
 from dualgrasp.control.settings import ControllerSettings, GraspPlanConfig
 from dualgrasp.control.verification import VerificationSettings
@@ -58,13 +62,16 @@ from dualgrasp.robot.spec import SIDES
 from dualgrasp.ros.bringup import PlanningModels, PreflightVerdict, check_flag, robot_bringup
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, VERIFY_SERVICE,
                                       AuxServiceCaller, BothArmsReader, HeartbeatPublisher, RobotStateWatch, RosClock,
-                                      SecondsLimb, VerifierCaller, heartbeat_clock, subscribe_heartbeat)
+                                      SecondsLimb, VerifierCaller, first_heartbeat, heartbeat_clock,
+                                      subscribe_heartbeat)
 from dualgrasp.ros.nodes import node_logger, run_node
 
 __all__ = ["MainControllerParams", "MainControllerNode", "GraspGoals", "grasp_request", "grasp_result_msg", "main"]
 
 NAME = "main_controller"
 ROBOT_TIMEOUT_S = 10.0  # first joint state, robot state, gripper calibration, IK service, tool-frame tf
+AUX_HEARTBEAT_WAIT_S = 1.0  # at start: the auxiliary's first heartbeat (does it report a predecessor lost?)
+STATE_TOPIC = "dualgrasp/main/state"
 
 
 @dataclass(frozen=True)
@@ -235,12 +242,12 @@ class MainControllerNode:
         executor = PhaseExecutor(left, gripper, right, aux, lambda seq: abort_pub.publish(UInt32(seq)),
                                  JointStateRecorder(), s, RosClock(), sequence_start=seq0, log=log, hold=hold,
                                  peer=peer, robot_fault=robot_fault, wake=arms.new_sample)
-        self.heartbeat = HeartbeatPublisher(HEARTBEAT_MAIN, "main", executor.status, s.heartbeat_rate)
         reset = SelectionReset(params.selection_reset_service) if params.selection_reset_service else None
         self.sequencer = GraspSequencer(executor, left, right, model, params.plan, s, ik, RosClock(), aux.available,
                                         reset, aux_name=aux.resolved_name, log=log, grippers=grippers,
                                         robot_fault=robot_fault, verification=params.verification,
                                         verifier=VerifierCaller(params.verify_service))
+        self.heartbeat = HeartbeatPublisher(HEARTBEAT_MAIN, "main", self.sequencer.status, s.heartbeat_rate)
         rospy.Subscriber("dualgrasp/targets", GraspTargetArray, self.sequencer.on_targets, queue_size=1)
         self.goals = GraspGoals(self.sequencer, lambda goal_cb, cancel_cb: actionlib.ActionServer(
             "dualgrasp/grasp", GraspObjectAction, goal_cb, cancel_cb, auto_start=False))
@@ -251,6 +258,11 @@ class MainControllerNode:
         if held:
             rospy.logwarn("%s: the %s gripper holds an object: call dualgrasp/release before moving", NAME,
                           " and ".join(held))
+        self.state_pub = rospy.Publisher(STATE_TOPIC, String, queue_size=1, latch=True)
+        interrupted = interrupted_goal_report(first_heartbeat(peer, AUX_HEARTBEAT_WAIT_S))
+        if interrupted:
+            rospy.logwarn("%s: %s", NAME, interrupted)
+        self.state_pub.publish(String(f"ready; {interrupted}" if interrupted else "ready"))
         rospy.loginfo("%s: ready (sync_mode %s, ik %s, verification %s)", NAME, s.sync_mode, s.ik,
                       "on" if params.verification.enabled else "off")
 

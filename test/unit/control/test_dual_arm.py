@@ -586,3 +586,66 @@ def test_executor_stops_an_arm_that_ignores_its_commands_long_before_the_trackin
     # machine may delay its thread: before the tracking tolerance is what is asserted
     assert 0.377 - 0.005 <= left.stopped_at - start < 0.5
     assert set(aborts) == {3}  # the auxiliary is told to stop that sequence
+
+
+# ------------------------------------------------------------------------------------ the aux's lost main
+class SilencingGripper(FakeGripper):
+    """A gripper whose command takes 0.5 s of fake time, during which ``during()`` runs (the
+    node's timer looking at the main while the gripper moves)."""
+
+    def __init__(self, clock, **kw):
+        super().__init__(**kw)
+        self.clock = clock
+        self.during = lambda: None
+        self.seen = []
+
+    def open(self, block=True, timeout=5.0):
+        super().open(block, timeout)
+        self.clock.advance(0.5)
+        self.seen.append(self.during())
+
+
+def test_aux_warns_once_when_its_main_falls_silent_during_a_gripper_phase(limits, clock, caplog):
+    """main_killed@release: the main dies while the grippers open. The auxiliary's open had
+    started (it completes), the watch says so at once, and in the heartbeat until the next M1."""
+    import logging
+    from dualgrasp.control.safety import ControllerStatus
+
+    peer = PeerWatch("main controller", 0.25, clock)
+    grip = SilencingGripper(clock)
+    server = AuxMotionServer(FakeLimb(clock=clock), grip, limits, SETTINGS, clock, peer=peer,
+                             log=logging.getLogger("aux-test"))
+    grip.during = server.watch_main
+    req = _m1(clock, 5, times=(0.0, 0.1), gripper="open", start_in=0.01)
+    req.phase = "release"
+    peer.beat(ControllerStatus("release", 5, False, task="grasp"))
+    with caplog.at_level(logging.WARNING, logger="aux-test"):
+        assert server.handle(req).success  # the M2 goes nowhere: nobody reads it
+        assert server.watch_main() is None  # once
+    assert grip.commands == ["open"]  # it had started before the main fell silent
+    lost = server.status().peer_lost
+    assert grip.seen == [lost]
+    assert lost == ("the main controller fell silent during its grasp goal, phase release (sequence 5) (no heartbeat "
+                    "for 0.61 s, limit 0.25 s) while this controller ran phase release (sequence 5)")
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and warnings[0].startswith(lost) and "its goal is lost" in warnings[0]
+    peer.beat(ControllerStatus())  # a restarted main, idle: the report stays for it to read
+    assert server.status().peer_lost == lost
+    assert server.handle(_m1(clock, 6, positions=[Q0, Q0], times=(0.0, 0.1))).success
+    assert server.status().peer_lost == ""  # a main commands again
+
+
+def test_aux_runs_no_gripper_command_after_its_main_fell_silent_in_a_free_phase(limits, clock):
+    """A free (non-holding) gripper phase whose main falls silent during the motion: the gate
+    before the gripper command refuses it, and the watch reports the loss."""
+    from dualgrasp.control.safety import ControllerStatus
+
+    peer = PeerWatch("main controller", 0.25, clock)
+    limb, grip = FakeLimb(clock=clock), FakeGripper()
+    server = AuxMotionServer(limb, grip, limits, SETTINGS, clock, peer=peer)
+    req = _m1(clock, 1, times=(0.0, 0.4), gripper="open")
+    peer.beat(ControllerStatus("release", 1, False, task="grasp"))
+    reply = server.handle(req)  # 0.45 s of fake time: the main silent at the gripper command
+    assert not reply.success and reply.failure == Failure.PEER_SILENT and grip.commands == []
+    assert reply.message.endswith("right gripper command 'open' not run")
+    assert server.watch_main().startswith("the main controller fell silent during its grasp goal, phase release")

@@ -353,3 +353,51 @@ def test_motion_watch_lets_an_arm_that_moved_then_stopped_to_the_tracking_check(
     limb.q = positions[0].copy()
     clock.advance(1.0)
     assert watch() is None  # it did move (half the distance): tracking_tolerance's case
+
+
+# ------------------------------------------------------------------ the peer lost while busy (PeerLossMonitor)
+def test_peer_loss_is_reported_once_when_the_peer_was_busy():
+    from dualgrasp.control.safety import ControllerStatus, PeerLossMonitor
+
+    clock = FakeClock()
+    peer = PeerWatch("main controller", 0.25, clock)
+    monitor = PeerLossMonitor(peer)
+    peer.beat(ControllerStatus("release", 12, False, task="grasp"))  # the main's last heartbeat: a goal's phase
+    clock.advance(0.2)
+    assert monitor.poll() is None and monitor.lost == ""
+    clock.advance(0.1)                                                # 0.30 s silent > 0.25 s
+    report = monitor.poll()
+    assert report == ("the main controller fell silent during its grasp goal, phase release (sequence 12) "
+                      "(no heartbeat for 0.30 s, limit 0.25 s)")
+    assert monitor.lost == report
+    clock.advance(1.0)
+    assert monitor.poll() is None and monitor.lost == report          # once; kept
+    peer.beat(ControllerStatus())                                    # a (restarted) main beats again, idle
+    assert monitor.poll() is None and monitor.lost == report          # kept until the next phase
+    monitor.clear()
+    assert monitor.lost == ""
+
+
+def test_peer_loss_between_phases_and_while_this_side_is_busy():
+    from dualgrasp.control.safety import ControllerStatus, PeerLossMonitor
+
+    clock = FakeClock()
+    peer = PeerWatch("main controller", 0.25, clock)
+    peer.beat(ControllerStatus(task="release"))                      # between two phases of a release call
+    clock.advance(0.3)
+    assert PeerLossMonitor(peer).poll().startswith("the main controller fell silent during its release call ")
+    peer.beat(ControllerStatus())                                    # idle when it fell silent
+    clock.advance(0.3)
+    assert PeerLossMonitor(peer).poll() is None                       # a normal shutdown: no loss
+    own = ControllerStatus("close", 7, False)                         # ... unless this side runs a phase
+    report = PeerLossMonitor(peer, lambda: own).poll()
+    assert report.endswith("while this controller ran phase close (sequence 7)") and "during its idle" in report
+
+
+def test_interrupted_goal_report():
+    from dualgrasp.control.safety import ControllerStatus, interrupted_goal_report
+
+    assert interrupted_goal_report(None) == "" and interrupted_goal_report(ControllerStatus()) == ""
+    report = interrupted_goal_report(ControllerStatus(peer_lost="the main controller fell silent during ..."))
+    assert report == ("the previous main controller died mid-goal, its goal was interrupted: the auxiliary "
+                      "controller reports: the main controller fell silent during ...")

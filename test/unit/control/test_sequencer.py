@@ -444,3 +444,21 @@ def test_release_after_one_gripper_slipped_lowers_with_the_other(model, config, 
     _stopped_at("lift", plan, rig)
     result = rig.seq.release()
     assert result.success and [p.name for p in rig.executor.phases] == list(RELEASE_PHASE_NAMES)
+
+
+def test_the_heartbeat_status_names_the_task_also_between_phases(model, config):
+    """The main's heartbeat (GraspSequencer.status) says 'grasp' while a goal runs, so a main that
+    dies between two phases is known to have died busy; the executor's phase is kept."""
+    from dualgrasp.control.safety import ControllerStatus
+
+    rig = Rig(model, config)
+    seen = []
+    rig.executor.status = lambda: ControllerStatus("lift", 9, True)
+    run = rig.executor.run
+    rig.executor.run = lambda phase: (seen.append(rig.seq.status()), run(phase))[1]
+    assert rig.seq.status() == ControllerStatus("lift", 9, True, task="")
+    assert rig.grasp().success
+    assert seen and all(s == ControllerStatus("lift", 9, True, task="grasp") for s in seen)
+    assert rig.seq.status().task == ""
+    del rig.executor.status  # an executor without a status: idle, with the task
+    assert rig.seq.status() == ControllerStatus()

@@ -117,6 +117,10 @@ def test_heartbeat_status_round_trip():
     msg = io.heartbeat_msg("main", 7, status, rospy.Time(12))
     assert (msg.node, msg.count, msg.header.stamp) == ("main", 7, rospy.Time(12))
     assert io.status_from_heartbeat(msg) == status
+    busy = ControllerStatus("release", 42, False, task="grasp", peer_lost="the main controller fell silent")
+    msg = io.heartbeat_msg("aux", 8, busy, rospy.Time(13))
+    assert (msg.task, msg.peer_lost) == ("grasp", "the main controller fell silent")
+    assert io.status_from_heartbeat(msg) == busy
 
 
 def test_robot_state_watch():
