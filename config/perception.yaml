@@ -59,3 +59,6 @@ selection:
   box_margin_px: 30.0        # grow Eq. 11's box by this on every side (0 = paper) [px]
   latch: true                # keep the selection until /dualgrasp/reset_selection (after each grasp)
   forget_after_s: 1.0        # an object unseen this long stops being a candidate [s]
+  hand_timeout_s: 5.0        # a selection is pending (two or more objects, none chosen) and no hand frame has
+                             # arrived on /dualgrasp/hands for this long: target_localizer warns (throttled)
+                             # that the hand detector is silent [s] (0: never)

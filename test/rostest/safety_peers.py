@@ -11,7 +11,8 @@ fails with that reason, and ``release`` puts the bar down onto the table.
    auxiliary is then killed (SIGKILL: a resumed one must not move anyway; roslaunch restarts it).
 2. The auxiliary is killed (SIGKILL) during the lift: the main stops the left arm at once.
 3. The main is killed (SIGKILL) during the place: the auxiliary stops the right arm (relative
-   pose or the main's silent heartbeat); the restarted main releases the bar.
+   pose or the main's silent heartbeat); the restarted main says on dualgrasp/main/state that its
+   predecessor died mid-goal (phase place) and releases the bar.
 4. The main stalls (SIGSTOP) in the place for 1 s and resumes (SIGCONT): the auxiliary stops the
    right arm; the resumed main does not jump its left arm ahead to where its trajectory would
    be by now (its streaming loop stops after a gap over controller/max_command_gap).
@@ -24,6 +25,7 @@ import time
 
 import rospy
 import rostest
+from std_msgs.msg import String
 
 from safety_test_utils import WorkcellTest, STATE_NAMES, assert_stopped_in_time, node_pid, sigkill
 from dualgrasp.control.outcomes import Failure
@@ -123,6 +125,11 @@ class TestPeers(WorkcellTest):
         if analysis["onset_to_stop_s"] is not None:  # the right arm diverged before the aux stopped it
             self.assertLess(analysis["onset_to_stop_s"], STOP_LATENCY_S, analysis)
         cell.wait_controller("/main_controller")
+        # the restarted main says that its predecessor died mid-goal (the auxiliary's heartbeat told it)
+        state = rospy.wait_for_message("dualgrasp/main/state", String, timeout=30.0).data
+        rospy.loginfo("the restarted main's state: %s", state)
+        self.assertIn("the previous main controller died mid-goal", state)
+        self.assertIn("phase place", state)
         verdict = cell.recover(self)
         rospy.loginfo("after the main kill + release by the restarted main: judge %s", verdict)
 

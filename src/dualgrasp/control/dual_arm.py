@@ -353,8 +353,8 @@ class AuxMotionServer:
             return None
         report = self.main_watch.poll()
         if report is not None:
-            self.log.warning("%s: its goal is lost; the %s arm holds where it is and runs no gripper command "
-                             "until a main controller sends a new phase", report, self.limb.side)
+            self.log.warning("%s: its goal is lost unless it comes back; the %s arm holds where it is and runs no "
+                             "gripper command until a main controller sends a new phase", report, self.limb.side)
         return report
 
     def abort(self, sequence: int = 0) -> None:

@@ -265,6 +265,8 @@ class LiveLocalizer:
         max_empty_frames: consecutive frames without markers before a warning.
         clear_after_frames: see :class:`TargetClearing`.
         is_shutdown: whether the node is shutting down (a waiting request then gives up).
+        hand_timeout_s: :meth:`check_hands` warns when a selection is pending and no hand frame
+            arrived for this long [s] (0: never).
     Raises:
         ConfigError: the depth model file is unreadable or invalid.
     """
@@ -273,7 +275,8 @@ class LiveLocalizer:
                  publish_targets: Callable[[Optional[LocalizationResult], Any, int], None],
                  publish_selection: Callable[[dict], None], warn: Log, info: Log, now: Callable[[], Any],
                  acquire_timeout_s: float, max_empty_frames: int, clear_after_frames: int,
-                 seconds: Callable[[Any], float] = float, is_shutdown: Callable[[], bool] = ros_is_shutdown):
+                 seconds: Callable[[Any], float] = float, is_shutdown: Callable[[], bool] = ros_is_shutdown,
+                 hand_timeout_s: float = 0.0):
         self.config = config
         self.model_path = model_path
         self.tracker = tracker
@@ -290,6 +293,8 @@ class LiveLocalizer:
         self._frame_done = threading.Condition(self._lock)
         self._use_model(DepthModelFile.load(model_path(), config.mode))
         self.acquisition = AcquisitionState(acquire_timeout_s, seconds(now()))
+        self.hand_timeout_s = float(hand_timeout_s)
+        self._last_hand = seconds(now())  # arrival of the newest hand frame (or the start) [s]
         self.empty_frames = 0
         self._last_published = None  # (result, stamp, selected index) of the newest targets
         self._near: Optional[NearRangeSample] = None  # the running verification's sample
@@ -483,10 +488,25 @@ class LiveLocalizer:
         self._publish_selection(stamp, -1)
 
     # -------------------------------------------------------------- selection (Eq. 11)
+    def check_hands(self) -> bool:
+        """The periodic check: warn while a selection is pending and no hand frame arrived for
+        ``hand_timeout_s`` (the hand detector is down or silent); True if it warned."""
+        if self.hand_timeout_s <= 0:
+            return False
+        with self._lock:
+            pending, silent = self.tracker.pending, self.seconds(self.now()) - self._last_hand
+        if not pending or silent <= self.hand_timeout_s:
+            return False
+        self.warn("target selection pending (%d objects, none chosen) but no hand frame for %.0f s "
+                  "(limit %.1f s): is hand_detector running?", len(self.tracker.known_objects()), silent,
+                  self.hand_timeout_s)
+        return True
+
     def process_hands(self, stamp, centres: Sequence) -> Optional[Tuple[int, ...]]:
         """One hand-detector frame: hand centres (M, 2) [px] of the image at ``stamp``; returns
         the selected object's marker ids (or None)."""
         with self._lock:
+            self._last_hand = self.seconds(self.now())
             before = self.tracker.selected_ids
             after = self.tracker.update_hands(self.seconds(stamp), centres, now=self.seconds(self.now()))
             reason = self.tracker.reason

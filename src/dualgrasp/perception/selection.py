@@ -19,7 +19,8 @@ import numpy as np
 
 from dualgrasp.config import check_keys, dataclass_from_mapping, dataclass_keys, deep_merge, shipped_config
 from dualgrasp.errors import ConfigError
-from dualgrasp.validation import as_points2d, check_finite_array, check_finite_scalar, check_positive
+from dualgrasp.validation import (as_points2d, check_finite_array, check_finite_scalar, check_non_negative,
+                                  check_positive)
 
 __all__ = ["pixel_box", "HandVerdict", "HandSelector", "SelectionSettings", "SelectionTracker"]
 
@@ -202,6 +203,8 @@ class SelectionSettings:
         box_margin_px: the boxes are grown by this on every side [px] (0 = the paper's box).
         latch: keep the selection until reset (the paper selects once, then grasps).
         forget_after_s: an object unseen this long is no longer a candidate [s].
+        hand_timeout_s: a pending selection (:attr:`SelectionTracker.pending`) with no hand
+            frame for this long is warned about [s] (0: never; the localizer's check).
     """
 
     k: int
@@ -209,6 +212,10 @@ class SelectionSettings:
     box_margin_px: float
     latch: bool
     forget_after_s: float
+    hand_timeout_s: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "hand_timeout_s", check_non_negative(self.hand_timeout_s, "hand_timeout_s"))
 
     @classmethod
     def from_mapping(cls, values: Optional[Mapping] = None, source: str = "",
@@ -389,6 +396,12 @@ class SelectionTracker:
         elif not self.latch and not self.selector.verdict.ignored:
             self._selected = None
         return self._selected
+
+    @property
+    def pending(self) -> bool:
+        """A selection is awaited: objects are known, but none is chosen and T_1 does not apply
+        (the operator's hand must choose)."""
+        return bool(self._order) and self.selected_index(self._order) < 0
 
     def selected_index(self, marker_ids: Sequence[Sequence[int]]) -> int:
         """Index of the selected object in a target list (ids per target), -1 if none is selected

@@ -139,7 +139,8 @@ class TargetLocalizerNode:
             info=lambda fmt, *args: rospy.loginfo(LOG_PREFIX + fmt, *args), now=rospy.Time.now,
             seconds=lambda stamp: stamp.to_sec(), acquire_timeout_s=perception.depth.acquire_timeout_s,
             max_empty_frames=perception.depth.max_empty_frames,
-            clear_after_frames=node.clear_targets_after_frames)
+            clear_after_frames=node.clear_targets_after_frames,
+            hand_timeout_s=perception.selection.hand_timeout_s)
         # simulated workcell: marker frames are a counted stream of the lockstep clock (no-op on the robot)
         counted = lockstep().consumer(MARKERS_TOPIC)
         self.sub = rospy.Subscriber(MARKERS_TOPIC, MarkerDetectionArray, counted(self.on_markers), queue_size=5)
@@ -147,8 +148,13 @@ class TargetLocalizerNode:
         self.srv = rospy.Service(ACQUIRE_SERVICE, Trigger, self.on_acquire)
         self.reset_srv = rospy.Service(RESET_SELECTION_SERVICE, Trigger, self.on_reset_selection)
         self.verify_srv = rospy.Service(VERIFY_SERVICE, VerifyMarkers, self.on_verify)
-        self._timer = rospy.Timer(rospy.Duration(1.0), lambda _event: self.live.check_acquisition(), reset=True)
+        self._timer = rospy.Timer(rospy.Duration(1.0), self._periodic, reset=True)
         self._announce()
+
+    def _periodic(self, _event) -> None:
+        """Once a second: an overdue depth acquisition, a pending selection without hand frames."""
+        self.live.check_acquisition()
+        self.live.check_hands()
 
     def _announce(self):
         model_file, config = self.live.model_file, self.live.config

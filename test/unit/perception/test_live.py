@@ -30,7 +30,7 @@ class Stamp:
 class Rig:
     """A LiveLocalizer with recording publishers and loggers and a settable clock."""
 
-    def __init__(self, model_path, n_frames=2, clear_after=3, timeout=10.0, max_empty=30, k=3):
+    def __init__(self, model_path, n_frames=2, clear_after=3, timeout=10.0, max_empty=30, k=3, hand_timeout=0.0):
         self.t = 100.0
         self.targets, self.states, self.warnings, self.infos = [], [], [], []
         self.path = str(model_path)
@@ -44,7 +44,7 @@ class Rig:
             warn=lambda fmt, *a: self.warnings.append(fmt % a if a else fmt),
             info=lambda fmt, *a: self.infos.append(fmt % a if a else fmt),
             now=lambda: Stamp(self.t), seconds=lambda s: s.t, acquire_timeout_s=timeout,
-            max_empty_frames=max_empty, clear_after_frames=clear_after)
+            max_empty_frames=max_empty, clear_after_frames=clear_after, hand_timeout_s=hand_timeout)
 
     def frame(self, markers=BAR, pose=T, with_tf=True):
         self.t += 0.1
@@ -426,3 +426,42 @@ def test_camera_info_watchdog():
     assert live.check_camera_info() is False
     clock["t"] = 4.0                                                    # images stopped too: silent
     assert live.check_camera_info() is False
+
+
+def test_a_pending_selection_without_hand_frames_is_warned_by_the_periodic_check(model_file):
+    """Two objects, none chosen: once no hand frame arrived for hand_timeout_s (5 s, on the
+    injected clock) the periodic check warns; a hand frame restarts the count; one object (T_1)
+    or a made selection is not pending."""
+    rig = Rig(model_file, n_frames=1, k=2, hand_timeout=5.0)
+    rig.frame(markers=TWO_BARS)                                 # t = 100.1, started at 100.0
+    assert rig.live.tracker.pending
+    rig.t = 105.0
+    assert not rig.live.check_hands() and rig.warnings == []    # 5.0 s: not beyond the bound
+    rig.t = 105.1
+    assert rig.live.check_hands()
+    assert rig.warnings[-1] == ("target selection pending (2 objects, none chosen) but no hand frame for 5 s "
+                                "(limit 5.0 s): is hand_detector running?")
+    rig.live.process_hands(Stamp(rig.t), [])                    # a hand frame (no hand in it)
+    rig.t = 110.0
+    assert not rig.live.check_hands()                           # 4.9 s since it
+    rig.t = 110.2
+    assert rig.live.check_hands()
+    box = rig.targets[-1][0].targets[0].pixel_box
+    centre = [((box[0] + box[2]) / 2, (box[1] + box[3]) / 2)]
+    for _ in range(2):
+        rig.t += 0.1
+        rig.live.process_hands(Stamp(rig.t), centre)
+    assert rig.live.tracker.selected_ids == (0, 1) and not rig.live.tracker.pending
+    rig.t += 60.0
+    assert not rig.live.check_hands()                           # chosen: nothing awaited
+
+
+def test_one_object_or_no_bound_is_never_pending_a_warning(model_file):
+    rig = Rig(model_file, n_frames=1, hand_timeout=5.0)
+    rig.frame()                                                 # one object: T_1, no hand needed
+    rig.t += 60.0
+    assert not rig.live.tracker.pending and not rig.live.check_hands()
+    off = Rig(model_file, n_frames=1, hand_timeout=0.0)         # 0: never
+    off.frame(markers=TWO_BARS)
+    off.t += 60.0
+    assert off.live.tracker.pending and not off.live.check_hands() and off.warnings == []

@@ -75,3 +75,15 @@ def test_settings_are_laid_over_the_shipped_section():
     assert err.value.key == "selection.kk" and err.value.source == "p.yaml"
     with pytest.raises(ConfigError, match="forget_after_s"):
         SelectionSettings.from_mapping({"forget_after_s": 0.0})
+
+
+def test_the_hand_timeout_setting_comes_from_perception_yaml_and_is_checked():
+    from dualgrasp.config import shipped_config
+    from dualgrasp.errors import ConfigError
+    from dualgrasp.perception.selection import SelectionSettings
+
+    assert SelectionSettings.from_mapping({}).hand_timeout_s == shipped_config("perception.yaml")["selection"][
+        "hand_timeout_s"]
+    assert SelectionSettings.from_mapping({"hand_timeout_s": 0}).hand_timeout_s == 0.0
+    with pytest.raises(ConfigError, match="hand_timeout_s"):
+        SelectionSettings.from_mapping({"hand_timeout_s": -1.0}, "my.yaml")
