@@ -72,9 +72,11 @@ controller:
   # long before it is tracking_tolerance off: once the plan had moved an arm by motion_watch_distance (largest
   # joint, from where it stood at the phase start) motion_watch_lag before the newest joint state, the arm must
   # have moved by half of that, else the main stops both arms (TRACKING). The lag covers a streaming loop's stall
-  # (max_command_gap) and the servo's response; half the distance stays clear of sensor noise and sag.
-  motion_watch_distance: 0.02    # [rad] (0: off)
-  motion_watch_lag: 0.3          # [s]
+  # (max_command_gap 0.2 s: a longer one stops the stream) and the servo's response (the measured start skews
+  # stay below 0.035 s); half the distance (0.3 deg) stays clear of encoder noise, and a blocked arm's sag does
+  # not change. The retreat's plan moves the arm 0.01 rad in ~0.2 s, 0.02 rad in 0.3 s (its slow start).
+  motion_watch_distance: 0.01    # [rad] (0: off)
+  motion_watch_lag: 0.25         # [s]
   ik: local                      # local (RobotModel) | service (Baxter IK service)
   arm_speed_ratio: 0.6           # robot position-mode speed cap, above the plan's speed_ratio so streamed
                                  # trajectories are tracked without lag (SDK set_speed_ratio)

@@ -566,9 +566,9 @@ class IgnoringLimb(FakeLimb):
 
 def test_executor_stops_an_arm_that_ignores_its_commands_long_before_the_tracking_tolerance(clock):
     """The left arm's plan moves one joint 0.3 rad in 1 s (a retreat), the right arm stands; the
-    left arm ignores its commands. The shipped watches: the plan moved it 0.02 rad at 0.067 s, so
-    the motion watch stops both arms at 0.067 + 0.3 (lag) + 0.01 (joint-state age) = 0.377 s; the
-    0.15 rad tracking tolerance would be reached at 0.5 s."""
+    left arm ignores its commands. The shipped watches: the plan moved it motion_watch_distance
+    (0.01 rad) at 0.033 s, so the motion watch stops both arms at 0.033 + 0.25 (motion_watch_lag)
+    + 0.01 (joint-state age) = 0.293 s; the 0.15 rad tracking tolerance would be reached at 0.5 s."""
     times = np.linspace(0.0, 1.0, 21)
     L = np.repeat(Q0_LEFT[None], len(times), axis=0)
     L[:, 1] += 0.3 * times
@@ -584,7 +584,8 @@ def test_executor_stops_an_arm_that_ignores_its_commands_long_before_the_trackin
     assert outcome.reason.startswith("phase retreat: the left arm does not move"), outcome.reason
     # never early; the watchdog checks every 10 ms of wall time = 10 ms of fake time here, and a loaded
     # machine may delay its thread: before the tracking tolerance is what is asserted
-    assert 0.377 - 0.005 <= left.stopped_at - start < 0.5
+    expected = SETTINGS.motion_watch_distance / 0.3 + SETTINGS.motion_watch_lag + 0.01
+    assert expected - 0.005 <= left.stopped_at - start < 0.5
     assert set(aborts) == {3}  # the auxiliary is told to stop that sequence
 
 
