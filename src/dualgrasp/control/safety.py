@@ -285,8 +285,8 @@ class MotionWatch:
         return max(float(self._planned[i]), float(np.max(np.abs(q - self.positions[0]))))
 
     def __call__(self) -> Optional[Fault]:
-        if self.distance <= 0:
-            return None
+        if self.distance <= 0 or self.moved >= 0.5 * self.distance:
+            return None  # off, or the arm has moved: it obeys (the rest is tracking_tolerance's); ~1 us per check
         q = np.asarray(self.limb.joint_positions(), dtype=float)
         self.moved = max(self.moved, float(np.max(np.abs(q - self._origin))))
         tau = self.clock.now() - self.start - max(float(self.limb.joint_state_age()), 0.0) - self.lag
