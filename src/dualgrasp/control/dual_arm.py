@@ -12,7 +12,8 @@
   auxiliary fails or times out it stops the left arm at once (and tells the auxiliary to stop);
   it never opens a gripper on failure.
 - :class:`StaleWatchdog`: stops motion when joint states go stale, an arm stops following its
-  plan, or one of the safety checks of :mod:`dualgrasp.control.safety` fires (robot e-stopped or
+  plan (or, :class:`~dualgrasp.control.safety.MotionWatch`, does not move at all while its plan
+  moves it), or one of the safety checks of :mod:`dualgrasp.control.safety` fires (robot e-stopped or
   disabled, the other controller silent, the held object's grips changing).
 
 Both sides watch each other and the held object while a phase runs (issue 17): the main checks
@@ -43,7 +44,7 @@ import numpy as np
 from dualgrasp.control import sync
 from dualgrasp.control.outcomes import PHASE_FAILURES, Failure, Fault, PhaseOutcome
 from dualgrasp.control.plan import Phase
-from dualgrasp.control.safety import ControllerStatus
+from dualgrasp.control.safety import ControllerStatus, MotionWatch, PeerLossMonitor
 from dualgrasp.control.settings import ControllerSettings
 from dualgrasp.control.vetting import check_trajectory
 from dualgrasp.errors import Aborted, DualgraspError, Stalled
@@ -339,13 +340,30 @@ class AuxMotionServer:
         self._busy = threading.Lock()
         self._current_sequence = 0
         self._current: Optional[MotionRequest] = None
+        self.main_watch = PeerLossMonitor(peer, self.status) if peer is not None else None
 
     def status(self) -> ControllerStatus:
-        """What the heartbeat says: the phase running now (idle: '')."""
+        """What the heartbeat says: the phase running now (idle: '') and, once the main fell
+        silent while busy, that report (until the next M1 accepted)."""
+        lost = self.main_watch.lost if self.main_watch is not None else ""
         req = self._current
         if req is None:
-            return ControllerStatus()
-        return ControllerStatus(req.phase, int(req.sequence), bool(req.holding))
+            return ControllerStatus(peer_lost=lost)
+        return ControllerStatus(req.phase, int(req.sequence), bool(req.holding), peer_lost=lost)
+
+    def watch_main(self) -> Optional[str]:
+        """One look at the main's heartbeat (call it every heartbeat period, also between
+        phases): the main fell silent while it or this server was busy (any phase, holding or
+        not) -> a warning, once, and the report in the heartbeat; returned (else None). A phase
+        running here stops on the same silence (its watchdog); no gripper command runs after it
+        (the gate before the command)."""
+        if self.main_watch is None:
+            return None
+        report = self.main_watch.poll()
+        if report is not None:
+            self.log.warning("%s: its goal is lost unless it comes back; the %s arm holds where it is and runs no "
+                             "gripper command until a main controller sends a new phase", report, self.limb.side)
+        return report
 
     def abort(self, sequence: int = 0) -> None:
         """Stop the running trajectory (``sequence`` 0 = whatever runs)."""
@@ -420,6 +438,8 @@ class AuxMotionServer:
         self.last_sequence = req.sequence
         self._current_sequence = req.sequence
         self._current = req
+        if self.main_watch is not None:
+            self.main_watch.clear()  # a main commands again: a loss reported before is history
         if times.size == 1:  # a single point: hold it until its time
             times, positions = np.array([0.0, max(times[0], 0.01)]), np.repeat(positions, 2, axis=0)
         reply = MotionReply()
@@ -623,11 +643,20 @@ class PhaseExecutor:
             return Fault(kind, f"the auxiliary controller reported failure: {call.reply.message}")
         return None
 
-    def _checks(self, phase: Phase, req: MotionRequest) -> list:
+    def _checks(self, phase: Phase, req: MotionRequest, start: float) -> list:
         checks = self._gate_checks()
         if req.holding:
             checks.append(self.hold.check)
-        return checks
+        return checks + self._motion_watches(phase, start)
+
+    def _motion_watches(self, phase: Phase, start: float) -> list:
+        """Both arms must move when their plans move them (built now: where they stand is the
+        reference)."""
+        s = self.settings
+        if s.motion_watch_distance <= 0:
+            return []
+        return [MotionWatch(limb, phase.times, q, start, self.clock, s.motion_watch_distance, s.motion_watch_lag)
+                for limb, q in ((self.right, phase.right), (self.left, phase.left))]
 
     def _tracks(self, phase: Phase, start: float) -> list:
         tol = self.settings.tracking_tolerance
@@ -665,7 +694,7 @@ class PhaseExecutor:
         call = self._start_aux(req)
         watchdog = StaleWatchdog([self.left, self.right], s.max_joint_state_age, lambda _m: self.stop(),
                                  clock=self.clock, rate=s.watch_rate, tracks=self._tracks(phase, start),
-                                 checks=self._checks(phase, req), wake=self.wake)
+                                 checks=self._checks(phase, req, start), wake=self.wake)
         left_first, left_fault = self._run_left(phase, start, watchdog, bool(req.holding))
         settle_timeout = s.settle_limits(bool(req.holding))[1]
         wait = max(0.0, start - self.clock.now()) + phase.duration + settle_timeout + s.aux_timeout_margin

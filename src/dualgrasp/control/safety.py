@@ -18,8 +18,17 @@ cycle and stops both arms at the first fault.
   silent longer than ``peer_timeout`` [s] is :attr:`Failure.PEER_SILENT`.
 - :func:`robot_state_fault`: robot/state (AssemblyState, read by attribute) stopped
   (:attr:`Failure.ESTOP`) or not enabled (:attr:`Failure.DISABLED`).
+- :class:`MotionWatch`: an arm that does not move while its plan moves it (it ignores its
+  commands, or is blocked): once the plan, ``lag`` [s] before the measurement, had moved the arm
+  by ``distance`` [rad] from where it stood at the phase start (largest joint), the arm must have
+  moved by at least half of that (:attr:`Failure.TRACKING`). Found within ``lag`` of that point
+  of the plan, long before a fixed tracking tolerance is exceeded.
 - :class:`ControllerStatus`: what a controller's heartbeat says (the phase running, its M1
-  sequence, whether it moves the held object).
+  sequence, whether it moves the held object, the main's task, the auxiliary's report of a lost
+  main).
+- :class:`PeerLossMonitor`: the other controller falling silent while busy (any phase or task,
+  holding or not), reported once; :func:`interrupted_goal_report`: what a restarted main says
+  about its predecessor from the auxiliary's heartbeat.
 
 Frames: ``T_left_right`` is the right gripper frame in the left gripper frame (``<side>_gripper``
 tips of the URDF), metres; rotations as angles [rad].
@@ -39,8 +48,8 @@ from dualgrasp.robot.spec import (ESTOP_BUTTON_PRESSED, ESTOP_BUTTON_UNPRESSED, 
                                   ESTOP_SOURCE_NONE, ESTOP_SOURCE_USER, SIDES)
 from dualgrasp.validation import check_non_negative, check_transform
 
-__all__ = ["HoldTolerances", "HoldReference", "HoldWatch", "PeerWatch", "WallClock",
-           "ControllerStatus", "relative_pose",
+__all__ = ["HoldTolerances", "HoldReference", "HoldWatch", "MotionWatch", "PeerWatch", "WallClock",
+           "ControllerStatus", "PeerLossMonitor", "interrupted_goal_report", "relative_pose",
            "pose_deviation", "distance_change", "robot_state_fault"]
 
 #: fk(side, q (7,)) -> T_base_gripper (4, 4)
@@ -231,14 +240,145 @@ class HoldWatch:
         return None
 
 
+class MotionWatch:
+    """The check ``() -> Fault or None`` that an arm moves when its plan moves it.
+
+    The plan's displacement P(tau) = max over joints |q_plan(tau) - q_plan(0)| and its running
+    maximum are compared with the measured displacement M = the largest max-joint distance of a
+    measured sample from the arm's position when the watch was built (the phase start; the arm
+    stands there within start_position_tolerance, so the plan's first point is no reference for
+    small motions). With the measurement taken ``age`` s ago (the limb's joint-state age), the
+    arm must have moved at least half of ``distance`` once max P(tau <= now - age - lag) >=
+    ``distance``: an arm that merely lags (a streaming loop's stall, servo lag, up to ``lag``)
+    has moved by then, one that ignores its commands has not moved at all.
+
+    Args:
+        limb: reader with ``side``, ``joint_positions()`` (7,) [rad], ``joint_state_age()`` [s].
+        times (N,) [s from ``start``], positions (N, 7) [rad]: the arm's planned trajectory.
+        start: the trajectory's start [s] on ``clock``.
+        clock: ``now()`` [s].
+        distance: planned displacement that must show [rad] (0: off).
+        lag: how long the arm may lag its plan [s].
+    """
+
+    def __init__(self, limb, times, positions, start: float, clock, distance: float, lag: float):
+        self.limb = limb
+        self.times = np.asarray(times, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        self.positions = positions
+        self.start = float(start)
+        self.clock = clock
+        self.distance = check_non_negative(distance, "distance")
+        self.lag = check_non_negative(lag, "lag")
+        self._planned = np.maximum.accumulate(np.max(np.abs(positions - positions[0]), axis=1))
+        self._origin = np.asarray(limb.joint_positions(), dtype=float)
+        self.moved = 0.0  # the largest measured displacement so far [rad]
+
+    def planned(self, tau: float) -> float:
+        """The largest planned displacement up to ``tau`` s into the trajectory [rad]."""
+        if tau <= self.times[0]:
+            return 0.0
+        i = int(np.searchsorted(self.times, tau, side="right")) - 1
+        if i >= len(self.times) - 1:
+            return float(self._planned[-1])
+        q = np.array([np.interp(tau, self.times, self.positions[:, j]) for j in range(self.positions.shape[1])])
+        return max(float(self._planned[i]), float(np.max(np.abs(q - self.positions[0]))))
+
+    def __call__(self) -> Optional[Fault]:
+        if self.distance <= 0 or self.moved >= 0.5 * self.distance:
+            return None  # off, or the arm has moved: it obeys (the rest is tracking_tolerance's); ~1 us per check
+        q = np.asarray(self.limb.joint_positions(), dtype=float)
+        self.moved = max(self.moved, float(np.max(np.abs(q - self._origin))))
+        tau = self.clock.now() - self.start - max(float(self.limb.joint_state_age()), 0.0) - self.lag
+        planned = self.planned(tau)
+        if planned < self.distance or self.moved >= 0.5 * self.distance:
+            return None
+        return Fault(Failure.TRACKING,
+                     f"the {self.limb.side} arm does not move: its plan moved it {planned:.3f} rad by "
+                     f"t = {tau:.2f} s, it moved {self.moved:.3f} rad {self.lag:.2f} s later (at least "
+                     f"{0.5 * self.distance:.3f} rad expected): it ignores its commands or is blocked; "
+                     "both arms stopped")
+
+
 @dataclass(frozen=True)
 class ControllerStatus:
     """What a controller's heartbeat says: the running phase ('' idle), its M1 sequence (0 idle)
-    and whether it moves the held object."""
+    and whether it moves the held object; ``task``: the main's motion ('grasp', 'release',
+    'move_to_start'; '' idle: also between the phases of a goal it is not idle); ``peer_lost``:
+    the auxiliary's report that its main fell silent while busy ('' none; kept until the next M1
+    it accepts, so a restarted main can read what was interrupted)."""
 
     phase: str = ""
     motion_sequence: int = 0
     holding: bool = False
+    task: str = ""
+    peer_lost: str = ""
+
+    @property
+    def busy(self) -> bool:
+        """Running a phase or a task."""
+        return bool(self.phase or self.task)
+
+    def describe(self) -> str:
+        """``grasp goal, phase release (sequence 12)`` and the like ('' when idle)."""
+        parts = [f"{self.task} {'goal' if self.task == 'grasp' else 'call'}"] if self.task else []
+        if self.phase:
+            parts.append(f"phase {self.phase} (sequence {self.motion_sequence})")
+        return ", ".join(parts)
+
+
+class PeerLossMonitor:
+    """The other controller falling silent while it was busy, reported once.
+
+    :meth:`poll` (a timer of the node, every heartbeat period) looks at ``peer``: silent beyond
+    its timeout while its last heartbeat said it ran a task or a phase (or while this controller
+    runs one, ``own()``), it returns the report once and keeps it in :attr:`lost` until
+    :meth:`clear`; a peer that beats again re-arms it. A peer that was idle when it fell silent
+    (a normal shutdown, not started yet) is not a loss.
+
+    Args:
+        peer: :class:`PeerWatch` of the other controller.
+        own: () -> this controller's :class:`ControllerStatus` (None: not considered).
+    """
+
+    def __init__(self, peer: "PeerWatch", own: Optional[Callable[[], "ControllerStatus"]] = None):
+        self.peer = peer
+        self.own = own
+        self.lost = ""
+        self._armed = True
+
+    def poll(self) -> Optional[str]:
+        """The report when the peer was just found lost, else None."""
+        fault = self.peer.check()
+        if fault is None:
+            self._armed = True
+            return None
+        if not self._armed:
+            return None
+        theirs = self.peer.status or ControllerStatus()
+        mine = self.own() if self.own is not None else ControllerStatus()
+        if not (theirs.busy or mine.busy):
+            return None
+        self._armed = False
+        silent = self.peer.silent_for()
+        what = theirs.describe() or "idle"
+        self.lost = (f"the {self.peer.name} fell silent during its {what} (no heartbeat for {silent:.2f} s, "
+                     f"limit {self.peer.timeout:.2f} s)" + (f" while this controller ran {mine.describe()}"
+                                                            if mine.busy else ""))
+        return self.lost
+
+    def clear(self) -> None:
+        """A new phase was accepted: what was lost is history."""
+        self.lost = ""
+
+
+def interrupted_goal_report(aux_status: Optional["ControllerStatus"]) -> str:
+    """What a (re)started main says about its predecessor from the auxiliary's heartbeat: '' when
+    nothing was interrupted (or no heartbeat is known)."""
+    if aux_status is None or not aux_status.peer_lost:
+        return ""
+    return (f"the previous main controller died mid-goal, its goal was interrupted: the auxiliary controller "
+            f"reports: {aux_status.peer_lost}")
 
 
 class WallClock:

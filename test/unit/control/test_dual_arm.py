@@ -217,7 +217,7 @@ def _executor(clock, s=None, reply=None, error=None, block=None, recording=None,
     aux = FakeAux(right, reply, error, block)
     aborts = []
     ex = PhaseExecutor(left, FakeGripper("left"), right, aux, aborts.append, FakeRecorder(recording),
-                       s or settings(tracking_tolerance=0.0), clock, sequence_start=41)
+                       s or settings(tracking_tolerance=0.0, motion_watch_distance=0.0), clock, sequence_start=41)
     return ex, left, right, aux, aborts
 
 
@@ -250,7 +250,8 @@ def test_executor_runs_both_arms_from_one_stamp(clock):
 
 
 def test_executor_delay_mode(clock):
-    ex, left, *_ = _executor(clock, s=settings(sync_mode="delay", delay=0.2, tracking_tolerance=0.0))
+    ex, left, *_ = _executor(clock, s=settings(sync_mode="delay", delay=0.2, tracking_tolerance=0.0,
+                                               motion_watch_distance=0.0))
     t0 = clock.now()
     ex.run(_phase())
     req = ex.aux_call.requests[0]
@@ -300,7 +301,7 @@ def test_executor_aux_transport_error(clock):
 
 def test_executor_mwfa_timeout(clock):
     block = threading.Event()
-    s = settings(settle_timeout=0.05, aux_timeout_margin=0.05, tracking_tolerance=0.0)
+    s = settings(settle_timeout=0.05, aux_timeout_margin=0.05, tracking_tolerance=0.0, motion_watch_distance=0.0)
     ex, left, right, aux, aborts = _executor(clock, s=s, block=block)
     try:
         outcome = ex.run(_phase(duration=0.2))
@@ -394,7 +395,8 @@ def test_hold_breach_mid_phase_stops_both_arms(model):
 
     aborts = []
     ex = PhaseExecutor(left, FakeGripper("left"), right, aux, lambda seq: (aborts.append(seq), stopped.set()),
-                       FakeRecorder(), settings(tracking_tolerance=0.0), clock, sequence_start=7, hold=hold)
+                       FakeRecorder(), settings(tracking_tolerance=0.0, motion_watch_distance=0.0), clock,
+                       sequence_start=7, hold=hold)
     worker = threading.Timer(0.05, lambda: setattr(arms, "breach", True))  # 4 mm closer: a breach
     worker.start()
     t0 = time.monotonic()
@@ -412,7 +414,7 @@ def test_halt_stops_a_phase_and_refuses_the_next_until_resumed():
     right = FakeLimb("right", clock=clock)
     aborts = []
     ex = PhaseExecutor(left, FakeGripper("left"), right, FakeAux(right), aborts.append, FakeRecorder(),
-                       settings(tracking_tolerance=0.0), clock)
+                       settings(tracking_tolerance=0.0, motion_watch_distance=0.0), clock)
     threading.Timer(0.05, ex.halt).start()
     outcome = ex.run(_phase())
     assert outcome.failure == Failure.STOPPED and left.aborted and ex.halted
@@ -548,3 +550,118 @@ def test_aux_waits_with_the_phase_kind_limits(limits, clock, holding):
     req.holding = holding
     assert server.handle(req).success
     assert limb.waits == [SETTINGS.settle_limits(holding)]
+
+
+# ------------------------------------------------------------------------------------ an arm ignoring commands
+class IgnoringLimb(FakeLimb):
+    """An arm that ignores its commands: the stream runs (the fake clock moves 5 ms per 5 ms of
+    wall time, so the watchdog thread sees it) but the arm stands; ``stopped_at`` is the fake time
+    of the abort."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self._abort = threading.Event()
+        self.stopped_at = None
+
+    def stream_trajectory(self, times, positions, start):
+        self.clock.sleep_until(start)
+        first = self.clock.now()
+        while self.clock.now() < start + float(times[-1]):
+            if self._abort.wait(0.005):
+                self.stopped_at = self.clock.now()
+                from dualgrasp.errors import Aborted
+                raise Aborted("left trajectory aborted", start=first)
+            self.clock.advance(0.005)
+        return first, self.clock.now()
+
+    def abort(self):
+        self.aborted = True
+        self._abort.set()
+
+
+def test_executor_stops_an_arm_that_ignores_its_commands_long_before_the_tracking_tolerance(clock):
+    """The left arm's plan moves one joint 0.3 rad in 1 s (a retreat), the right arm stands; the
+    left arm ignores its commands. The shipped watches: the plan moved it motion_watch_distance
+    (0.01 rad) at 0.033 s, so the motion watch stops both arms at 0.033 + 0.25 (motion_watch_lag)
+    + 0.01 (joint-state age) = 0.293 s; the 0.15 rad tracking tolerance would be reached at 0.5 s."""
+    times = np.linspace(0.0, 1.0, 21)
+    L = np.repeat(Q0_LEFT[None], len(times), axis=0)
+    L[:, 1] += 0.3 * times
+    R = np.repeat(Q0_RIGHT[None], len(times), axis=0)
+    phase = Phase("retreat", times, L, R, L, R, "", False)
+    left, right = IgnoringLimb(side="left", clock=clock), FakeLimb("right", clock=clock)
+    aborts = []
+    ex = PhaseExecutor(left, FakeGripper("left"), right, FakeAux(right), aborts.append, FakeRecorder(), SETTINGS,
+                       clock, sequence_start=3)
+    start = clock.now() + SETTINGS.start_margin
+    outcome = ex.run(phase)
+    assert not outcome.success and outcome.failure == Failure.TRACKING
+    assert outcome.reason.startswith("phase retreat: the left arm does not move"), outcome.reason
+    # never early; the watchdog checks every 10 ms of wall time = 10 ms of fake time here, and a loaded
+    # machine may delay its thread: before the tracking tolerance is what is asserted
+    expected = SETTINGS.motion_watch_distance / 0.3 + SETTINGS.motion_watch_lag + 0.01
+    assert expected - 0.005 <= left.stopped_at - start < 0.5
+    assert set(aborts) == {3}  # the auxiliary is told to stop that sequence
+
+
+# ------------------------------------------------------------------------------------ the aux's lost main
+class SilencingGripper(FakeGripper):
+    """A gripper whose command takes 0.5 s of fake time, during which ``during()`` runs (the
+    node's timer looking at the main while the gripper moves)."""
+
+    def __init__(self, clock, **kw):
+        super().__init__(**kw)
+        self.clock = clock
+        self.during = lambda: None
+        self.seen = []
+
+    def open(self, block=True, timeout=5.0):
+        super().open(block, timeout)
+        self.clock.advance(0.5)
+        self.seen.append(self.during())
+
+
+def test_aux_warns_once_when_its_main_falls_silent_during_a_gripper_phase(limits, clock, caplog):
+    """main_killed@release: the main dies while the grippers open. The auxiliary's open had
+    started (it completes), the watch says so at once, and in the heartbeat until the next M1."""
+    import logging
+    from dualgrasp.control.safety import ControllerStatus
+
+    peer = PeerWatch("main controller", 0.25, clock)
+    grip = SilencingGripper(clock)
+    server = AuxMotionServer(FakeLimb(clock=clock), grip, limits, SETTINGS, clock, peer=peer,
+                             log=logging.getLogger("aux-test"))
+    grip.during = server.watch_main
+    req = _m1(clock, 5, times=(0.0, 0.1), gripper="open", start_in=0.01)
+    req.phase = "release"
+    peer.beat(ControllerStatus("release", 5, False, task="grasp"))
+    with caplog.at_level(logging.WARNING, logger="aux-test"):
+        assert server.handle(req).success  # the M2 goes nowhere: nobody reads it
+        assert server.watch_main() is None  # once
+    assert grip.commands == ["open"]  # it had started before the main fell silent
+    lost = server.status().peer_lost
+    assert grip.seen == [lost]
+    assert lost == ("the main controller fell silent during its grasp goal, phase release (sequence 5) (no heartbeat "
+                    "for 0.61 s, limit 0.25 s) while this controller ran phase release (sequence 5)")
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and warnings[0].startswith(lost) and "its goal is lost" in warnings[0]
+    peer.beat(ControllerStatus())  # a restarted main, idle: the report stays for it to read
+    assert server.status().peer_lost == lost
+    assert server.handle(_m1(clock, 6, positions=[Q0, Q0], times=(0.0, 0.1))).success
+    assert server.status().peer_lost == ""  # a main commands again
+
+
+def test_aux_runs_no_gripper_command_after_its_main_fell_silent_in_a_free_phase(limits, clock):
+    """A free (non-holding) gripper phase whose main falls silent during the motion: the gate
+    before the gripper command refuses it, and the watch reports the loss."""
+    from dualgrasp.control.safety import ControllerStatus
+
+    peer = PeerWatch("main controller", 0.25, clock)
+    limb, grip = FakeLimb(clock=clock), FakeGripper()
+    server = AuxMotionServer(limb, grip, limits, SETTINGS, clock, peer=peer)
+    req = _m1(clock, 1, times=(0.0, 0.4), gripper="open")
+    peer.beat(ControllerStatus("release", 1, False, task="grasp"))
+    reply = server.handle(req)  # 0.45 s of fake time: the main silent at the gripper command
+    assert not reply.success and reply.failure == Failure.PEER_SILENT and grip.commands == []
+    assert reply.message.endswith("right gripper command 'open' not run")
+    assert server.watch_main().startswith("the main controller fell silent during its grasp goal, phase release")
