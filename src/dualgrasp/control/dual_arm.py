@@ -131,9 +131,11 @@ HOLD_MAX_AGE_S = 0.05
 
 def _hold(limb, log: logging.Logger) -> None:
     """Command the current angles once: the arm holds there (and after the command timeout).
-    On stale joint states nothing is sent: the arm holds its last command anyway."""
+    On stale joint states nothing is sent: the arm holds its last command anyway. Stale is judged
+    by when the angles arrived and when they were measured (their stamp): after a stop and resume
+    the first message read can be one that arrived just now with the angles of the stop."""
     try:
-        age = limb.joint_state_age()
+        age = max(limb.joint_state_age(), limb.joint_state_measured_age())
         if age > HOLD_MAX_AGE_S:
             log.warning("no hold command on the %s arm: its joint states are %.2f s old (it holds its last "
                         "command)", limb.side, age)

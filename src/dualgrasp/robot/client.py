@@ -246,6 +246,15 @@ class Limb:
         with self._lock:
             return clock_s() - self._received_at
 
+    def joint_state_measured_age(self) -> float:
+        """Seconds of ROS time since the latest joint state was measured (its header stamp; inf
+        before the first). Unlike :meth:`joint_state_age` this sees a message that arrives late:
+        the backlog a process reads first after it was stopped and resumed carries the angles of
+        the moment it stopped. The robot's clock offset (preflight: <= 10 ms) adds to it."""
+        with self._lock:
+            stamp = self._stamp
+        return np.inf if stamp is None else (rospy.Time.now() - stamp).to_sec()
+
     def endpoint_pose(self, timeout: float = 1.0) -> np.ndarray:
         """Latest ``T_base_gripper`` (4, 4) from robot/limb/<side>/endpoint_state."""
         wait_for(lambda: self._endpoint is not None, timeout,

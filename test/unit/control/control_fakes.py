@@ -42,6 +42,7 @@ class FakeLimb:
         self.clock = clock or FakeClock()
         self.age = age
         self.updated = None      # clock time of the last joint state (None: ``age`` is used)
+        self.measured = None     # clock time the last joint state was measured (None: when it arrived)
         self.streamed = []       # (times, positions, start)
         self.commands = []
         self.aborted = False
@@ -56,6 +57,10 @@ class FakeLimb:
 
     def joint_state_age(self):
         return self.age if self.updated is None else self.clock.now() - self.updated
+
+    def joint_state_measured_age(self):
+        """As the robot's: the angles' stamp (``measured``; None: as old as they arrived) to now."""
+        return self.joint_state_age() if self.measured is None else self.clock.now() - self.measured
 
     def stream_trajectory(self, times, positions, start, pace=None):
         self.paces.append(pace)

@@ -1,6 +1,7 @@
 """Unit tests for dualgrasp.control.dual_arm without ROS: settings, the stale/tracking watchdog,
 the auxiliary's M1 checks and the main's phase execution, on fake limbs, grippers and a fake
 clock (control_fakes.FakeClock: time moves only when a fake arm moves or the test says so)."""
+import logging
 import math
 import threading
 import time
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from control_fakes import Q0_LEFT, Q0_RIGHT, FakeClock, FakeGripper, FakeLimb, FakeRecorder
-from dualgrasp.control import sync
+from dualgrasp.control import dual_arm, sync
 from dualgrasp.control.dual_arm import AuxMotionServer, MotionReply, MotionRequest, PhaseExecutor, StaleWatchdog
 from dualgrasp.control.outcomes import Failure
 from dualgrasp.control.plan import Phase
@@ -665,3 +666,16 @@ def test_aux_runs_no_gripper_command_after_its_main_fell_silent_in_a_free_phase(
     assert not reply.success and reply.failure == Failure.PEER_SILENT and grip.commands == []
     assert reply.message.endswith("right gripper command 'open' not run")
     assert server.watch_main().startswith("the main controller fell silent during its grasp goal, phase release")
+
+
+@pytest.mark.parametrize("arrived_age, measured_age, sent", [
+    (0.01, 0.01, True),    # fresh: the arm is told to hold where it is
+    (0.30, 0.30, False),   # joint states stopped: nothing sent, the arm holds its last command
+    (0.00, 1.40, False),   # arrived just now but measured 1.4 s ago (the backlog after a stop and resume)
+])
+def test_hold_is_commanded_only_on_freshly_measured_angles(arrived_age, measured_age, sent):
+    clock = FakeClock(10.0)
+    limb = FakeLimb("left", clock=clock)
+    limb.updated, limb.measured = clock.t - arrived_age, clock.t - measured_age
+    dual_arm._hold(limb, logging.getLogger("test"))
+    assert bool(limb.commands) == sent
