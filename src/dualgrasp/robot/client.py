@@ -359,18 +359,14 @@ class Limb:
         while True:
             self._raise_if_stopped(first, last)
             now = rospy.Time.now()
-            if max_gap is not None and last is not None and (now - last).to_sec() > max_gap:
-                raise Stalled(f"{self.side} trajectory stopped: the streaming loop stalled "
-                              f"{(now - last).to_sec():.2f} s (limit {max_gap:.2f} s)", start=first, end=last)
+            if last is not None:
+                self._raise_if_stalled(last, now, max_gap, first, last, "")
             t = (now - start_stamp).to_sec()
             if pace is not None:
                 t = pace.advance(t)
             q = np.array([np.interp(t, times, positions[:, j]) for j in range(7)])
-            if max_gap is not None and (rospy.Time.now() - now).to_sec() > max_gap:
-                # stopped between reading the clock and sending (SIGSTOP, starvation): this point is stale
-                raise Stalled(f"{self.side} trajectory stopped: the streaming loop stalled "
-                              f"{(rospy.Time.now() - now).to_sec():.2f} s before sending (limit {max_gap:.2f} s)",
-                              start=first, end=last)
+            # stopped between reading the clock and sending (SIGSTOP, starvation): this point is stale
+            self._raise_if_stalled(now, rospy.Time.now(), max_gap, first, last, " before sending")
             self.command_positions(q, raw=raw)
             if pace is not None:
                 pace.report()
@@ -410,6 +406,15 @@ class Limb:
                     return first, last
                 # the next tick of the stream's grid after now (a late wake-up skips, never bursts)
                 wake = start + (np.floor(t / period + 1e-6) + 1) * period
+
+    def _raise_if_stalled(self, since: rospy.Time, now: rospy.Time, max_gap: Optional[float], first, last,
+                          where: str) -> None:
+        """Stalled when the streaming loop spent more than ``max_gap`` [s] (None: never) from
+        ``since`` to ``now``."""
+        gap = (now - since).to_sec()
+        if max_gap is not None and gap > max_gap:
+            raise Stalled(f"{self.side} trajectory stopped: the streaming loop stalled {gap:.2f} s{where} "
+                          f"(limit {max_gap:.2f} s)", start=first, end=last)
 
     def _raise_if_stopped(self, first, last) -> None:
         if self._abort.is_set():

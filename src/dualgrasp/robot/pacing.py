@@ -79,11 +79,6 @@ class CoupledPace:
         with self._lock:
             return self._partner
 
-    @property
-    def progress(self) -> Optional[float]:
-        """The trajectory time commanded last [s after the start stamp]; None before the first tick."""
-        return self._progress
-
     def advance(self, t: float) -> float:
         """The trajectory time [s] to command at clock time ``t`` [s after the start stamp] (>= 0).
         Call :meth:`report` once it was commanded."""
