@@ -81,8 +81,9 @@ def test_a_starved_loop_holds_the_partner_within_lead(side, stall):
     sent, pair = run({side: (0.3, 0.3 + stall)})
     # the commanded progress of the two arms differs by at most lead (+ the one-tick report age)
     assert max_divergence(sent) <= LEAD + PERIOD + 1e-9
-    # unpaced, the partner would have run ahead by the whole stall
-    assert stall > LEAD + PERIOD or max_divergence(sent) <= stall + 1e-9
+    # the partner really was held back (unpaced it would have run ahead by the whole stall)
+    partner = "right" if side == "left" else "left"
+    assert pair.paces[partner].held_back >= stall - LEAD - 2 * PERIOD - 1e-9
 
 
 @pytest.mark.parametrize("stall", [0.1, 0.5])
