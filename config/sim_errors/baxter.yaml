@@ -7,12 +7,19 @@
 seed: 0
 
 kinematics:
-  # mean and sd of the 4 captured arms' mount offsets (notes section 6: 8.9-12.1 mm, 0.37-1.41 deg
-  # per arm; dz is -8.9 .. -11.9 mm on all four). n = 4: the sds are rough.
-  mount_xyz_mean_m: [-0.0010, 0.0004, -0.0105]   # captured URDFs (computed)
-  mount_xyz_sd_m: [0.0008, 0.0010, 0.0013]       # captured URDFs (computed)
-  mount_rpy_mean_rad: [0.0, 0.0, 0.0]            # captured URDFs: means -0.0007 0.0015 -0.0028, within sd/2, taken as 0
-  mount_rpy_sd_rad: [0.018, 0.0075, 0.0049]      # captured URDFs (computed)
+  # A real Baxter serves its OWN URDF on /robot_description, with the mounts measured at manufacture
+  # (launch/robot_description.launch; notes section 6), and the controllers, IK and tf use that one.
+  # So what the true arm differs by is the residual of that measurement, not the robot-to-robot
+  # spread. That spread, for scale: the 4 captured arms differ from the generic xacro by 8.9-12.1 mm
+  # (dz -8.9 .. -11.9 mm on all four: mean -1.0, 0.4, -10.5 mm, sd 0.8, 1.0, 1.3 mm) and 0.37-1.41
+  # deg (rpy sd 0.018, 0.0075, 0.0049 rad). The measurement's own accuracy is NOT FOUND; the values
+  # below are about the captured spread's size in position and a fifth of it in angle. A robot whose
+  # /robot_description is the generic URDF (someone loaded robot_description.launch over the
+  # robot's) is the "harsh" profile's mount error.
+  mount_xyz_mean_m: [0.0, 0.0, 0.0]              # estimate (a measured mount has no known bias)
+  mount_xyz_sd_m: [0.001, 0.001, 0.001]          # estimate (about the captured spread's sd)
+  mount_rpy_mean_rad: [0.0, 0.0, 0.0]            # estimate (a measured mount has no known bias)
+  mount_rpy_sd_rad: [0.0035, 0.0035, 0.0035]     # estimate (0.2 deg; the captured spread: 0.28-1.0 deg sd)
   # encoder zeros drift between calibrations (Rethink: tare weekly, calibrate monthly; jsk_apc
   # #2219: "this calibrates torque sensor and spring, not joint states"); size not published.
   joint_zero_offset_sd_rad: 0.0017               # estimate (0.1 deg)

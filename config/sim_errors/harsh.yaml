@@ -5,9 +5,9 @@
 seed: 0
 
 kinematics:
-  mount_xyz_mean_m: [-0.0010, 0.0004, -0.0105]   # captured URDFs (as baxter.yaml)
+  mount_xyz_mean_m: [-0.0010, 0.0004, -0.0105]   # captured URDFs vs the generic xacro (the robot used with the generic URDF)
   mount_xyz_sd_m: [0.002, 0.002, 0.003]          # estimate (about twice the captured spread)
-  mount_rpy_mean_rad: [0.0, 0.0, 0.0]            # captured URDFs (as baxter.yaml)
+  mount_rpy_mean_rad: [0.0, 0.0, 0.0]            # captured URDFs: means within sd/2, taken as 0
   mount_rpy_sd_rad: [0.025, 0.015, 0.010]        # estimate (the largest captured arm: 1.41 deg)
   joint_zero_offset_sd_rad: 0.005                # estimate (0.3 deg: months without calibration)
   camera_xyz_sd_m: [0.003, 0.003, 0.003]         # estimate
