@@ -194,15 +194,30 @@ def test_static_error_statistics_match_the_profile(baxter):
                  "latency")
 
 
-def test_baxter_mount_sizes_match_the_captured_robots(baxter):
-    """The profile reproduces the 4 captured arms (notes section 6): dz about -9 .. -12 mm, offsets
-    of 9-12 mm and 0.4-1.4 deg per arm."""
-    samples = [se.sample_robot_errors(baxter, seed=s) for s in range(N)]
+def _mount_offsets(profile):
+    """Per arm: |xyz offset| [m] and rotation angle [deg] of sampled mounts."""
+    samples = [se.sample_robot_errors(profile, seed=s) for s in range(N)]
     dpos = np.array([np.linalg.norm(s.mount_xyz_m[side]) for s in samples for side in SIDES])
     drot = np.array([np.degrees(Rotation.from_euler("xyz", s.mount_rpy_rad[side]).magnitude())
                      for s in samples for side in SIDES])
-    assert 0.009 <= np.median(dpos) <= 0.012
-    assert 0.4 <= np.median(drot) <= 1.4
+    return dpos, drot
+
+
+def test_baxter_mounts_are_the_residual_of_the_robots_own_measurement(baxter):
+    """A real Baxter serves its own measured mounts on /robot_description: the true arm differs from
+    it by the measurement's residual (estimate 1 mm and 0.2 deg sd per axis: medians of the 3-D
+    norms about 1.5 mm and 0.3 deg), not by the 9-12 mm between robots."""
+    dpos, drot = _mount_offsets(baxter)
+    assert 0.001 <= np.median(dpos) <= 0.002
+    assert 0.2 <= np.median(drot) <= 0.45
+
+
+def test_harsh_mounts_match_the_captured_robots_against_the_generic_urdf():
+    """harsh = a robot run with the generic URDF: the 4 captured arms differ from it by 9-12 mm (dz
+    about -9 .. -12 mm) and 0.4-1.4 deg (notes section 6); harsh's angles are somewhat larger."""
+    dpos, drot = _mount_offsets(se.load_profile("harsh"))
+    assert 0.009 <= np.median(dpos) <= 0.013
+    assert 0.4 <= np.median(drot) <= 2.5
 
 
 # ---------------------------------------------------------------------------------- true kinematics
@@ -251,21 +266,34 @@ def test_camera_extrinsic_error_is_in_the_camera_frame(model, baxter):
     assert 0.6 < np.median(angles) < 1.0  # Maxwell median of 0.5 deg per axis: 0.77 deg
 
 
-def test_baxter_tip_shift_at_one_metre_is_the_captured_size(model, baxter):
-    """Tip shift of the true vs the nominal gripper with the arm stretched out (q = 0, the tip
-    about 1 m from the shoulder), over many sampled robots: the captured arms give 7-25 mm at
-    1 m (notes section 6)."""
+def _tip_shifts(model, profile):
+    """Tip shift [m] of the true vs the nominal gripper with the arm stretched out (q = 0, the tip
+    about 1 m from the shoulder) over 100 sampled robots, both arms; and the reach [m]."""
     shifts, reach = [], []
     for seed in range(100):
-        truth = se.TrueRobot(model, baxter.with_seed(seed))
+        truth = se.TrueRobot(model, profile.with_seed(seed))
         for side in SIDES:
             q = np.zeros(7)
             shifts.append(np.linalg.norm(truth.pose(side, q)[:3, 3] - model.fk(side, q)[:3, 3]))
             reach.append(np.linalg.norm(model.fk(side, q)[:3, 3] - model.fk(side, q, "upper_shoulder")[:3, 3]))
-    shifts = np.array(shifts)
+    return np.array(shifts), np.array(reach)
+
+
+def test_baxter_tip_shift_at_one_metre_is_the_residual_size(model, baxter):
+    """baxter (the robot's own URDF): mounts 1 mm / 0.2 deg and joint zeros 0.1 deg give a few mm at
+    1 m (0.2 deg alone is 3.5 mm there)."""
+    shifts, reach = _tip_shifts(model, baxter)
     assert 1.0 < np.median(reach) < 1.3
-    assert 0.007 <= np.median(shifts) <= 0.025
-    assert np.percentile(shifts, 10) > 0.003 and np.percentile(shifts, 90) < 0.035
+    assert 0.003 <= np.median(shifts) <= 0.009
+    assert np.percentile(shifts, 10) > 0.001 and np.percentile(shifts, 90) < 0.015
+
+
+def test_harsh_tip_shift_at_one_metre_covers_the_captured_size(model):
+    """harsh (the generic URDF on a real robot): the captured arms give 7-25 mm at 1 m (notes
+    section 6); harsh's larger angles and joint zeros spread it further."""
+    shifts, _ = _tip_shifts(model, se.load_profile("harsh"))
+    assert 0.007 <= np.median(shifts) <= 0.03
+    assert np.percentile(shifts, 10) > 0.005 and np.percentile(shifts, 90) < 0.05
 
 
 # ---------------------------------------------------------------------------------- gravity

@@ -637,14 +637,14 @@ def test_same_seed_same_trial_other_seed_other(urdf_model):
 
 def test_baxter_truth_differs_from_what_tf_says(urdf_model):
     """The reported joint angles put the nominal gripper within 0 of tf, the true one by the
-    sampled kinematic errors (a few mm to cm)."""
+    sampled kinematic errors (baxter: the residual of the robot's own URDF, about a mm to a cm)."""
     robot = make_robot(urdf_model, se.load_profile("baxter"))
     robot.step(0.0)
     for side in mr.SIDES:
         q = robot.arms[side].q
         np.testing.assert_allclose(robot.nominal_pose(f"{side}_gripper"), urdf_model.fk(side, q), atol=1e-12)
         shift = np.linalg.norm(robot.true_pose(f"{side}_gripper")[:3, 3] - urdf_model.fk(side, q)[:3, 3])
-        assert 0.002 < shift < 0.05
+        assert 0.0005 < shift < 0.02
         np.testing.assert_allclose(robot.true_pose(f"{side}_gripper"), robot.truth.pose(side, q), atol=1e-12)
     with pytest.raises(ValueError, match="neither arm"):
         robot.true_pose("torso")
