@@ -145,8 +145,11 @@ def _hold(limb, log: logging.Logger) -> None:
         log.warning("could not command a hold on the %s arm: %s", limb.side, exc)
 
 
-def _run_gripper(gripper, command: str, timeout: float) -> Optional[Fault]:
-    """Run 'open' / 'close' ('' = nothing); returns the fault or None."""
+def _run_gripper(gripper, command: str, timeout: float, gate_checks=()) -> Optional[Fault]:
+    """Run 'open' / 'close' ('' = nothing); returns the fault or None. A gripper that fails while
+    one of ``gate_checks`` (robot state, peer) fails too is reported under that cause: an e-stop or
+    a disable during the gripper's motion stops the gripper, and the stop is what the operator must
+    deal with, not the gripper."""
     if not command:
         return None
     try:
@@ -155,7 +158,11 @@ def _run_gripper(gripper, command: str, timeout: float) -> Optional[Fault]:
             return None
         gripper.close(block=True, timeout=timeout)
     except DualgraspError as exc:
-        return Fault(Failure.GRIPPER_FAILED, f"{gripper.side} gripper {command} failed: {exc}")
+        failed = f"{gripper.side} gripper {command} failed: {exc}"
+        cause = _first_fault(gate_checks)
+        if cause is not None:
+            return Fault(cause.kind, f"{cause.message} ({failed})")
+        return Fault(Failure.GRIPPER_FAILED, failed)
     if gripper.missed() or not gripper.gripping():
         return Fault(Failure.GRIPPER_MISSED, f"{gripper.side} gripper missed the object (closed on nothing)")
     return None
@@ -476,7 +483,7 @@ class AuxMotionServer:
                 fault = Fault(fault.kind, f"{fault.message}; {self.gripper.side} gripper command "
                                           f"{req.gripper_command!r} not run")
         if fault is None:
-            fault = _run_gripper(self.gripper, req.gripper_command, s.gripper_timeout)
+            fault = _run_gripper(self.gripper, req.gripper_command, s.gripper_timeout, self._gate_checks())
         if fault:
             _hold(self.limb, self.log)
             reply.message, reply.failure = fault.message, fault.kind
@@ -630,7 +637,7 @@ class PhaseExecutor:
             if gate is not None:
                 fault = Fault(gate.kind, f"{gate.message}; left gripper command {phase.gripper!r} not run")
         if fault is None and phase.gripper:
-            fault = _run_gripper(self.gripper, phase.gripper, self.settings.gripper_timeout)
+            fault = _run_gripper(self.gripper, phase.gripper, self.settings.gripper_timeout, self._gate_checks())
         return first, fault
 
     @staticmethod

@@ -18,7 +18,9 @@ The workcell is launch/sim.launch (sim_world, perception, controllers, mock Baxt
    each TRUE gripper tip was on its rib when it clamped).
 
 Every wait has a timeout on the wall clock (a guard against a hang; on simulated time the trial's
-own timeouts are the controllers'); a trial that times out is recorded as failed with the reason.
+own timeouts are the controllers'), except the grasp's result and the service calls: those run on
+the workcell's clock with a wall backstop, so that a machine loaded by workcells side by side slows a
+trial without failing it; a trial that times out is recorded as failed with the reason.
 The record holds the trial's wall time and its simulated time (ROS time; equal on the wall clock).
 Frames: ``base``; units: metres, radians, seconds.
 """
@@ -46,6 +48,7 @@ from std_srvs.srv import Trigger
 from dualgrasp.errors import Shutdown, WaitTimeout
 from dualgrasp.msg import GraspObjectAction, GraspObjectGoal, GraspTargetArray, MarkerDetectionArray
 from dualgrasp.resources import package_file
+from dualgrasp.robot.sim_time import clock_s, sleep_s
 from dualgrasp.ros.control_io import RosClock
 from dualgrasp.ros.truth import TruthBuffer
 from dualgrasp.transforms import wrap_angle
@@ -76,7 +79,9 @@ class RunnerTimeouts:
     # a hand selection (Eq. 11) appears in the targets: 3 hand frames after the hand appears, ~0.6 s
     # median and 1.5 s at worst at load ~7 (hand_selection_latency.test); a 10x margin
     selection: float = 15.0
-    grasp: float = 150.0        # the grasp action's result
+    # the grasp action's result, on the workcell's clock (a grasp takes ~30 s of it); on simulated
+    # time with the wall backstop of dualgrasp.waiting.default_wall_limit (a stopped clock)
+    grasp: float = 150.0
     move_to_start: float = 60.0
 
 
@@ -301,9 +306,9 @@ class WorkcellClient:
                                place_offset=Vector3(*PLACE_OFFSET))
         self.last_result = None
         self.client.send_goal(goal)
-        try:  # a wall-clock guard: the grasp's own timeouts run on the workcell's clock
+        try:  # on the workcell's clock: on simulated time a loaded machine slows the trial, not its outcome
             wait_for(lambda: self.client.get_state() in _TERMINAL_GOAL_STATES, self.t.grasp, rate=20.0,
-                     description="the grasp result")
+                     description="the grasp result", clock=clock_s, sleep=sleep_s)
         except WaitTimeout:
             self.client.cancel_goal()
             return None

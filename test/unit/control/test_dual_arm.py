@@ -15,7 +15,7 @@ from dualgrasp.control.dual_arm import AuxMotionServer, MotionReply, MotionReque
 from dualgrasp.control.outcomes import Failure
 from dualgrasp.control.plan import Phase
 from dualgrasp.control.settings import ControllerSettings
-from dualgrasp.errors import ConfigError, RobotFault
+from dualgrasp.errors import ConfigError, RobotFault, WaitTimeout
 from dualgrasp.robot.kinematics import load_urdf
 
 NAMES = [f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
@@ -679,3 +679,36 @@ def test_hold_is_commanded_only_on_freshly_measured_angles(arrived_age, measured
     limb.updated, limb.measured = clock.t - arrived_age, clock.t - measured_age
     dual_arm._hold(limb, logging.getLogger("test"))
     assert bool(limb.commands) == sent
+
+
+class _StoppedRobotGripper(FakeGripper):
+    """A gripper whose motion times out because the robot was disabled during it (the fault
+    campaign's disabled@grasp: the gripper stops where it is)."""
+
+    def __init__(self, robot):
+        super().__init__()
+        self.robot = robot
+
+    def close(self, block=True, timeout=5.0):
+        super().close(block, timeout)
+        self.robot["fault"] = Fault(Failure.DISABLED, "the robot is disabled")
+        raise WaitTimeout("timed out after 3 s waiting for the right gripper to reach 0.0 %")
+
+
+def test_a_gripper_failing_on_a_disabled_robot_is_reported_as_the_disable(limits, clock):
+    robot = {"fault": None}
+    server = AuxMotionServer(FakeLimb(clock=clock), _StoppedRobotGripper(robot), limits, SETTINGS, clock,
+                             robot_fault=lambda: robot["fault"])
+    reply = server.handle(_m1(clock, 1, times=(0.0, 0.5), gripper="close"))
+    assert not reply.success and reply.failure == Failure.DISABLED
+    assert reply.message == ("the robot is disabled (right gripper close failed: timed out after 3 s waiting for "
+                             "the right gripper to reach 0.0 %)")
+
+
+def test_a_gripper_failing_on_a_running_robot_stays_a_gripper_failure(limits, clock):
+    class Failing(FakeGripper):
+        def close(self, block=True, timeout=5.0):
+            raise WaitTimeout("timed out")
+    server = AuxMotionServer(FakeLimb(clock=clock), Failing(), limits, SETTINGS, clock, robot_fault=lambda: None)
+    reply = server.handle(_m1(clock, 1, times=(0.0, 0.5), gripper="close"))
+    assert reply.failure == Failure.GRIPPER_FAILED and reply.message == "right gripper close failed: timed out"
