@@ -11,8 +11,9 @@ mode: improved
 
 # Improved mode only: a camera calibration file (calibrate_hand_camera's, ROS camera calibration YAML of
 # the whole 1280x800 sensor). When set, marker_detector uses its K and D instead of the robot's
-# camera_info (applied to camera_info's window by its roi offsets); '' = camera_info's. The paper mode
-# ignores it (and says so in the log).
+# camera_info (applied to camera_info's window by its roi offsets), and target_localizer its camera pose
+# on the hand (dualgrasp.camera_to_hand) instead of the URDF's left_hand -> left_hand_camera joint;
+# '' = camera_info's and the URDF's. The paper mode ignores it (and says so in the log).
 camera_calibration_file: ''
 
 depth:

@@ -9,7 +9,8 @@
      file's depth/model_file), n_frames (Eq. 1 threshold; empty = the config file's depth/n_frames),
      base_frame and tf_timeout (empty = the localizer's own defaults), camera_calibration (a camera
      calibration file, calibrate_hand_camera's, that marker_detector uses instead of camera_info's K, D
-     in the improved mode; empty = the config file's camera_calibration_file), hands (false; true:
+     and target_localizer for the camera's pose on the hand instead of the URDF's, in the improved
+     mode; empty = the config file's camera_calibration_file), hands (false; true:
      also the hand detector, scripts/hand_detector_node with config/hands.yaml, for the Eq. 11
      selection: it exits with a message if its backend is not installed (make setup-hands), which
      does not stop the rest).
@@ -45,6 +46,9 @@
     <param if="$(eval arg('depth_model') != '')" name="depth_model_file" value="$(arg depth_model)"/>
     <param if="$(eval arg('base_frame') != '')" name="base_frame" value="$(arg base_frame)"/>
     <param if="$(eval arg('tf_timeout') != '')" name="tf_timeout" value="$(arg tf_timeout)" type="double"/>
+    <!-- the same file gives the localizer the camera's calibrated pose on the hand (improved mode) -->
+    <param if="$(eval arg('camera_calibration') != '')" name="camera_calibration_file"
+           value="$(arg camera_calibration)"/>
   </node>
 
   <node if="$(arg hands)" pkg="dualgrasp" type="hand_detector_node" name="hand_detector" output="screen">

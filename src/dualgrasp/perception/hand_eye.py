@@ -64,7 +64,7 @@ __all__ = [
     "refine_jointly", "BoardPlane", "board_plane", "Refusal", "CalibrationRefused", "rotation_spread_deg",
     "check_quality", "HandCameraCalibration", "calibrate_hand_camera", "calibrate_hand_camera_images",
     "detect_board_views", "drop_outlier_tags", "CameraCalibration",
-    "write_camera_calibration", "load_camera_calibration", "camera_calibration_for",
+    "CameraMount", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for", "camera_mount_for",
     "write_camera_to_hand", "plot_reprojection_errors",
     "pose_error",
 ]
@@ -873,6 +873,12 @@ class CameraCalibration:
     camera_name: str = "left_hand_camera"
     provenance: Dict = field(default_factory=dict)
 
+    def camera_mount(self, source: str = "") -> Optional["CameraMount"]:
+        """The calibrated pose of the camera on the hand stored with the intrinsics
+        (``dualgrasp.camera_to_hand``), or None (a file without it: another tool's, or older)."""
+        mount = self.provenance.get("camera_to_hand")
+        return None if mount is None else CameraMount.from_mapping(mount, source)
+
     def image_model(self, width: int, height: int, roi=None, binning_x: int = 0, binning_y: int = 0) -> CameraModel:
         """The calibrated camera of the image a camera_info describes (its size, roi and binning;
         its K and D are replaced by this calibration's): a calibration of the whole sensor applies
@@ -903,13 +909,56 @@ def _roi_tuple(roi) -> Tuple[int, int, int, int]:
     return tuple(int(v) for v in roi)
 
 
+@dataclass(frozen=True)
+class CameraMount:
+    """The camera's pose on the hand as calibrated: ``T_parent_child`` (4, 4) [m], which replaces the
+    URDF's fixed joint ``parent_frame -> child_frame`` (left_hand -> left_hand_camera) wherever
+    perception turns a camera frame into ``base``: T_base_camera = T_base_parent (tf, at the image
+    stamp) @ T_parent_child. tf itself is left as the robot publishes it (a second publisher of the
+    same child frame would fight the robot's)."""
+
+    parent_frame: str
+    child_frame: str
+    T_parent_child: np.ndarray
+
+    def to_mapping(self) -> Dict:
+        T = self.T_parent_child
+        return {"parent_frame": self.parent_frame, "child_frame": self.child_frame, "xyz": T[:3, 3].tolist(),
+                "quaternion_xyzw": Rotation.from_matrix(T[:3, :3]).as_quat().tolist()}
+
+    @classmethod
+    def from_mapping(cls, mapping, source: str = "") -> "CameraMount":
+        """From :meth:`to_mapping`'s layout. Raises ConfigError (missing or malformed keys)."""
+        data = check_keys(mapping, ("parent_frame", "child_frame", "xyz", "quaternion_xyzw"), source,
+                          prefix="dualgrasp.camera_to_hand")
+        try:
+            xyz = np.asarray(data["xyz"], float).reshape(3)
+            q = np.asarray(data["quaternion_xyzw"], float).reshape(4)
+            if not (np.all(np.isfinite(xyz)) and np.all(np.isfinite(q))) or abs(np.linalg.norm(q) - 1.0) > 1e-3:
+                raise ValueError("xyz must be 3 finite numbers and quaternion_xyzw a unit quaternion")
+            parent, child = str(data["parent_frame"]).strip("/"), str(data["child_frame"]).strip("/")
+            if not parent or not child:
+                raise ValueError("parent_frame and child_frame must be frame names")
+        except KeyError as exc:
+            raise ConfigError(f"missing key dualgrasp.camera_to_hand.{exc.args[0]}", source=source) from None
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"dualgrasp.camera_to_hand: {exc}", source=source) from None
+        return cls(parent, child, make_transform(Rotation.from_quat(q).as_matrix(), xyz))
+
+    def camera_in(self, T_target_parent: np.ndarray) -> np.ndarray:
+        """T_target_child (4, 4) from tf's T_target_parent and the calibrated mount."""
+        return np.asarray(T_target_parent, float) @ self.T_parent_child
+
+
 def write_camera_calibration(path: Union[str, Path], camera: CameraModel, camera_name: str = "left_hand_camera",
-                             provenance: Optional[Mapping] = None) -> Path:
+                             provenance: Optional[Mapping] = None,
+                             camera_mount: Optional[CameraMount] = None) -> Path:
     """Write ``camera`` (K, D of the whole sensor) in the ROS camera calibration layout
     (camera_calibration_parsers' YAML, what camera_info_manager loads: image_width,
     image_height, camera_name, camera_matrix, distortion_model, distortion_coefficients,
-    rectification_matrix, projection_matrix) with ``provenance`` (residuals, board, date) under
-    the extra key ``dualgrasp``."""
+    rectification_matrix, projection_matrix) with ``provenance`` (residuals, board, date) and the
+    calibrated ``camera_mount`` (``camera_to_hand``) under the extra key ``dualgrasp``: one file
+    gives the perception nodes both (:func:`camera_calibration_for`, :func:`camera_mount_for`)."""
     import yaml
 
     P = np.hstack([camera.K, np.zeros((3, 1))])
@@ -918,6 +967,8 @@ def write_camera_calibration(path: Union[str, Path], camera: CameraModel, camera
             "distortion_coefficients": _matrix(1, 5, camera.D[:5]), "rectification_matrix": _matrix(3, 3, np.eye(3)),
             "projection_matrix": _matrix(3, 4, P),
             "dualgrasp": dict(provenance or {}, kind="hand_camera_calibration")}
+    if camera_mount is not None:
+        data["dualgrasp"]["camera_to_hand"] = camera_mount.to_mapping()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("# Camera calibration written by dualgrasp calibrate_hand_camera (ROS camera calibration "
@@ -988,6 +1039,30 @@ def camera_calibration_for(perception: Optional[Mapping], source: str = "",
         log("camera calibration from %s: fx %.2f fy %.2f cx %.2f cy %.2f (%dx%d sensor) instead of camera_info's",
             path, c.fx, c.fy, c.cx, c.cy, c.width, c.height)
     return calibration
+
+
+def camera_mount_for(settings, log: Optional[Callable[..., None]] = None) -> Optional[CameraMount]:
+    """The calibrated camera mount the target localizer uses instead of the URDF's, or None.
+
+    ``settings``: PerceptionSettings. The mount comes from its ``camera_calibration_file`` in the
+    improved mode only (with the intrinsics: one calibration, one file); a file without a mount
+    leaves the URDF's, said through ``log(fmt, *args)``.
+
+    Raises:
+        ConfigError: an unreadable or malformed calibration file.
+    """
+    path = settings.camera_calibration_file
+    if not path or settings.mode != "improved":
+        return None
+    mount = load_camera_calibration(Path(path).expanduser()).camera_mount(str(path))
+    if log is not None:
+        if mount is None:
+            log("camera_calibration_file %s holds no camera_to_hand: the URDF's camera pose is used", path)
+        else:
+            xyz = 1e3 * mount.T_parent_child[:3, 3]
+            log("camera pose on the hand from %s: %s -> %s at (%.2f, %.2f, %.2f) mm instead of the URDF's", path,
+                mount.parent_frame, mount.child_frame, *xyz)
+    return mount
 
 
 def write_camera_to_hand(path: Union[str, Path], T_hand_camera: np.ndarray, parent: str = "left_hand",

@@ -29,10 +29,11 @@ import numpy as np
 
 from dualgrasp.errors import WaitTimeout
 from dualgrasp.perception.camera import CameraModel
-from dualgrasp.perception.hand_eye import (BoardGeometry, CalibrationRefused, HandCameraCalibration,
+from dualgrasp.perception.hand_eye import (BoardGeometry, CalibrationRefused, CameraMount, HandCameraCalibration,
                                            HandEyeSettings, Refusal, calibrate_hand_camera_images, detect_board,
                                            plot_reprojection_errors, write_camera_calibration, write_camera_to_hand)
 from dualgrasp.robot.kinematics import RobotModel
+from dualgrasp.robot.spec import HAND_CAMERA, hand_frame
 from dualgrasp.robot.view_poses import ViewPose
 from dualgrasp.transforms import invert_transform, make_transform
 
@@ -136,9 +137,10 @@ def write_outputs(out_dir, result: HandCameraCalibration, roi: tuple, sensor_siz
                    created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), **(extra or {}))
     init = result.initial_camera
     summary["initial_camera_info"] = {"K": init.K.ravel().tolist(), "D": init.D.tolist()}
+    mount = CameraMount(hand_frame("left"), HAND_CAMERA, result.T_hand_camera)
     paths = {"camera_calibration": write_camera_calibration(out / "camera_calibration.yaml",
                                                             sensor_camera(result.camera, roi, sensor_size),
-                                                            provenance=summary),
+                                                            provenance=summary, camera_mount=mount),
              "camera_to_hand": write_camera_to_hand(out / "camera_to_hand.yaml", result.T_hand_camera,
                                                     nominal=nominal_T_hand_camera, provenance=summary),
              "plot": plot_reprojection_errors(out / "reprojection_errors.png", result)}

@@ -30,6 +30,7 @@ from dualgrasp.config import check_keys, dataclass_from_mapping, dataclass_keys
 from dualgrasp.msg import GraspTargetArray, HandDetectionArray, MarkerDetectionArray
 from dualgrasp.srv import VerifyMarkers, VerifyMarkersResponse
 from dualgrasp.perception.detection import MarkerSetup, marker_setup_from_dict
+from dualgrasp.perception.hand_eye import camera_mount_for
 from dualgrasp.perception.live import LiveLocalizer
 from dualgrasp.perception.settings import TOP_LEVEL_KEYS, PerceptionSettings
 from dualgrasp.robot import messages, spec
@@ -130,6 +131,8 @@ class TargetLocalizerNode:
         self.pub_selection = rospy.Publisher(SELECTION_TOPIC, String, queue_size=1, latch=True)
         config = perception.pipeline_config(markers.objects)
         self.mode = config.mode
+        # improved mode with calibrate_hand_camera's file: the camera's calibrated pose on the hand
+        self.camera_mount = camera_mount_for(perception, log=lambda fmt, *a: rospy.loginfo(LOG_PREFIX + fmt, *a))
         default_model = node.depth_model_file or perception.depth.model_path
         self.live = LiveLocalizer(
             config,
@@ -168,7 +171,16 @@ class TargetLocalizerNode:
 
     # ------------------------------------------------------------------ in
     def lookup(self, frame_id, stamp):
-        """T_base_cam (4, 4) at the image stamp, or None (warned)."""
+        """T_base_cam (4, 4) at the image stamp, or None (warned). With a calibrated camera mount,
+        a frame of its camera is the mount's parent from tf composed with the calibrated mount."""
+        mount = self.camera_mount
+        if mount is not None and frame_id.strip("/") == mount.child_frame:
+            T = self._lookup_tf(mount.parent_frame, stamp)
+            return None if T is None else mount.camera_in(T)
+        return self._lookup_tf(frame_id, stamp)
+
+    def _lookup_tf(self, frame_id, stamp):
+        """tf's T_base_frame (4, 4) at ``stamp``, or None (warned)."""
         base = self.settings.base_frame
         try:
             # waits on the wall clock: in the simulated workcell's lockstep time stands still until

@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from dualgrasp.errors import ConfigError
 from dualgrasp.perception.camera import BAXTER_LEFT_HAND_1280x800, CameraModel
-from dualgrasp.perception.hand_eye import (HAND_EYE_METHODS, BoardView, CalibrationRefused, Refusal, board_image,
+from dualgrasp.perception.hand_eye import (HAND_EYE_METHODS, BoardView, CalibrationRefused, CameraMount, Refusal,
+                                           board_image, camera_mount_for,
                                            board_consistency, board_plane, calibrate_hand_camera,
                                            calibrate_intrinsics, check_quality, detect_board, drop_outlier_tags,
                                            load_board, load_camera_calibration, load_hand_eye_settings,
@@ -257,6 +258,44 @@ def test_camera_to_hand_file(tmp_path):
     assert args[-2:] == ["left_hand", "left_hand_camera"] and len(args) == 9
     assert 'joint name="left_hand_camera"' in data["urdf_joint"] and '<parent link="left_hand"/>' in data["urdf_joint"]
     assert data["nominal"]["difference_mm"] == pytest.approx(1e3 * pose_error(nominal, X_TRUE)[0])
+
+
+def test_the_calibration_file_carries_the_camera_mount_for_the_localizer(tmp_path):
+    """One file from calibrate_hand_camera: the intrinsics for marker_detector and the camera's pose on
+    the hand for target_localizer, which composes it with tf's base -> left_hand (improved mode)."""
+    from dualgrasp.perception.settings import PerceptionSettings
+
+    cam = CameraModel.from_intrinsics(403.2, 404.0, 650.9, 405.5)
+    mount = CameraMount("left_hand", "left_hand_camera", X_TRUE)
+    path = write_camera_calibration(tmp_path / "cal.yaml", cam, camera_mount=mount)
+    back = load_camera_calibration(path).camera_mount(str(path))
+    assert (back.parent_frame, back.child_frame) == ("left_hand", "left_hand_camera")
+    assert np.allclose(back.T_parent_child, X_TRUE, atol=1e-12)
+    T_base_hand = make_transform(Rotation.from_euler("xyz", [3.0, 0.1, -0.4]).as_matrix(), [0.6, 0.2, 0.1])
+    assert np.allclose(back.camera_in(T_base_hand), T_base_hand @ X_TRUE)
+    logged = []
+    improved = PerceptionSettings.from_mapping({"mode": "improved", "camera_calibration_file": str(path)})
+    assert np.allclose(camera_mount_for(improved, log=lambda *a: logged.append(a)).T_parent_child, X_TRUE)
+    assert "instead of the URDF's" in logged[0][0]
+    paper = PerceptionSettings.from_mapping({"mode": "paper", "camera_calibration_file": str(path)})
+    assert camera_mount_for(paper) is None and camera_mount_for(PerceptionSettings.from_mapping({})) is None
+    # a file without a mount (another tool's, or older) leaves the URDF's, and says so
+    plain = write_camera_calibration(tmp_path / "plain.yaml", cam)
+    logged.clear()
+    settings = PerceptionSettings.from_mapping({"mode": "improved", "camera_calibration_file": str(plain)})
+    assert camera_mount_for(settings, log=lambda *a: logged.append(a)) is None and "URDF" in logged[0][0]
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"quaternion_xyzw": [0.0, 0.0, 0.0, 2.0]}, "unit quaternion"),
+    ({"xyz": [0.0, float("nan"), 0.0]}, "finite"),
+    ({"child_frame": ""}, "frame names"),
+    ({"parent": "left_hand"}, "parent"),
+])
+def test_a_malformed_camera_mount_is_refused(change, match):
+    mapping = dict(CameraMount("left_hand", "left_hand_camera", X_TRUE).to_mapping(), **change)
+    with pytest.raises(ConfigError, match=match):
+        CameraMount.from_mapping(mapping, "cal.yaml")
 
 
 def test_reprojection_png(tmp_path, board, settings):
