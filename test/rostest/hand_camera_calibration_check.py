@@ -108,6 +108,10 @@ class HandCameraCalibrationCheck(unittest.TestCase):
                                               "camera_calibration_file": os.path.join(out, "camera_calibration.yaml")},
                                              source="hand_camera_calibration_check")
         self.assertIsNotNone(calibration)
+        mount = calibration.camera_mount()  # what target_localizer composes with tf's base -> left_hand
+        self.assertIsNotNone(mount, "camera_calibration.yaml holds no camera_to_hand for the localizer")
+        self.assertEqual((mount.parent_frame, mount.child_frame), ("left_hand", "left_hand_camera"))
+        self.assertLess(1e3 * pose_error(mount.T_parent_child, T_q)[0], 1e-3, "the two files' mounts disagree")
         camera = calibration.image_model(*SENSOR)
         true, nominal = scene.camera.true_model, scene.camera.nominal_model
         pp = math.hypot(camera.cx - true.cx, camera.cy - true.cy)
