@@ -41,7 +41,7 @@ from dualgrasp.errors import Aborted, RobotFault
 from dualgrasp.msg import Heartbeat, StreamProgress
 from dualgrasp.robot.messages import pose_msg
 from dualgrasp.robot.pacing import CoupledPace
-from dualgrasp.robot.sim_time import clock_s, lockstep, uses_sim_time
+from dualgrasp.robot.sim_time import Periodic, clock_s, lockstep, uses_sim_time
 from dualgrasp.robot.spec import JOINT_STATES_TOPIC, arm_joint_names, other_side
 from dualgrasp.srv import ExecuteArmMotion, ExecuteArmMotionRequest, ExecuteArmMotionResponse, VerifyMarkers
 from dualgrasp.transforms import transform_from_pose
@@ -392,27 +392,40 @@ def first_heartbeat(peer: PeerWatch, timeout: float) -> Optional[ControllerStatu
 
 class HeartbeatPublisher:
     """Publishes ``status()`` as dualgrasp/Heartbeat on ``topic`` at ``rate`` Hz from a timer
-    (so a stopped or hung process falls silent)."""
+    (so a stopped or hung process falls silent).
+
+    In the simulated workcell's lockstep each beat is a tick of an actor and a counted stream
+    (:mod:`dualgrasp.sim.lockstep`): simulated time does not run past a beat that a starved process
+    has not sent, or that its peer has not received. Without that, a controller starved for 0.9
+    wall seconds at load 18 was taken for dead by its peer (0.26 s of simulated time without a
+    beat): an outcome that depended on the machine's speed."""
 
     def __init__(self, topic: str, node: str, status: Callable[[], ControllerStatus], rate: float):
         self.node = node
         self.status = status
         self.count = 0
+        self._lockstep = lockstep()
         self.pub = rospy.Publisher(topic, Heartbeat, queue_size=1, tcp_nodelay=True)
-        self.timer = rospy.Timer(rospy.Duration(1.0 / rate), self._beat, reset=True)
+        if self._lockstep.enabled:
+            self.timer = Periodic("heartbeat", 1.0 / rate, self._beat)
+        else:
+            self.timer = rospy.Timer(rospy.Duration(1.0 / rate), self._beat, reset=True)
 
     def _beat(self, _event) -> None:
         self.count += 1
         try:
             self.pub.publish(heartbeat_msg(self.node, self.count, self.status()))
+            self._lockstep.produced(self.pub.resolved_name, self.pub, defer=True)  # no-op off lockstep
         except rospy.ROSException:  # shutting down
             pass
 
 
 def subscribe_heartbeat(topic: str, peer: PeerWatch) -> rospy.Subscriber:
-    """Every heartbeat on ``topic`` is a beat of ``peer`` (receipt time on its clock)."""
-    return rospy.Subscriber(topic, Heartbeat, lambda m: peer.beat(status_from_heartbeat(m)), queue_size=1,
-                            tcp_nodelay=True)
+    """Every heartbeat on ``topic`` is a beat of ``peer`` (receipt time on its clock); in lockstep a
+    counted stream, so every beat is received before the tick after it (queue of 10: none dropped)."""
+    counted = lockstep().consumer(topic)
+    return rospy.Subscriber(topic, Heartbeat, counted(lambda m: peer.beat(status_from_heartbeat(m))),
+                            queue_size=10 if lockstep().enabled else 1, tcp_nodelay=True)
 
 
 class RobotStateWatch:
