@@ -63,6 +63,8 @@ __all__ = ["RunnerTimeouts", "WorkcellClient", "grasp_point_errors", "marker_pai
 MASTER_TIMEOUT_S = 60.0  # a workcell's roslaunch has its master up
 _TERMINAL_GOAL_STATES = (GoalStatus.PREEMPTED, GoalStatus.SUCCEEDED, GoalStatus.ABORTED, GoalStatus.REJECTED,
                          GoalStatus.RECALLED, GoalStatus.LOST)
+_GOAL_STATE_NAMES = {getattr(GoalStatus, n): n for n in ("PENDING", "ACTIVE", "PREEMPTED", "SUCCEEDED", "ABORTED",
+                                                         "REJECTED", "PREEMPTING", "RECALLING", "RECALLED", "LOST")}
 
 #: object displacement grasp -> place [m]: config/grasp.yaml's plan.place_offset (the world judges with it too)
 PLACE_OFFSET = tuple(float(v) for v in shipped_place_offset())
@@ -157,8 +159,10 @@ class WorkcellClient:
         self.reset_selection_srv = rospy.ServiceProxy("/dualgrasp/reset_selection", Trigger)
         self.client = actionlib.SimpleActionClient("/dualgrasp/grasp", GraspObjectAction)
         self.last_depth_message = ""
-        #: the last grasp's GraspObjectResult (None: none yet, or no result within the timeout)
+        #: the last grasp's GraspObjectResult (None: none yet, or no result within the timeout) and
+        #: its goal state when it ended (None: it did not end in time)
         self.last_result = None
+        self.last_state = None
         self.needs_start = False
         #: optional hook called as before_grasp(trial, targets_msg, truth) just before the goal is sent
         self.before_grasp = None
@@ -305,6 +309,7 @@ class WorkcellClient:
         goal = GraspObjectGoal(target_index=GraspObjectGoal.AUTO_SELECT, use_place_offset=True,
                                place_offset=Vector3(*PLACE_OFFSET))
         self.last_result = None
+        self.last_state = None
         self.client.send_goal(goal)
         try:  # on the workcell's clock: on simulated time a loaded machine slows the trial, not its outcome
             wait_for(lambda: self.client.get_state() in _TERMINAL_GOAL_STATES, self.t.grasp, rate=20.0,
@@ -312,7 +317,8 @@ class WorkcellClient:
         except WaitTimeout:
             self.client.cancel_goal()
             return None
-        self.last_result = self.client.get_result()
+        self.last_state = self.client.get_state()
+        self.last_result = self.client.get_result()  # None when the client lost the goal (LOST)
         return self.last_result
 
     def judge(self) -> dict:
@@ -408,7 +414,10 @@ class WorkcellClient:
         if self.before_grasp is not None:
             self.before_grasp(trial, targets, truth)
         result = self.grasp()
-        if result is None:
+        if result is None and self.last_state is not None:  # an actionlib client that lost track of its goal
+            rec.reason = (f"no grasp result: the action client reports the goal "
+                          f"{_GOAL_STATE_NAMES.get(self.last_state, self.last_state)} without a result")
+        elif result is None:
             rec.reason = f"no grasp result within {self.t.grasp:.0f} s (goal cancelled)"
         else:
             rec.action_success = bool(result.success)
