@@ -73,14 +73,20 @@ class CalibrationCollector:
         return {m: (loc.depth.frames if loc.depth is not None else loc.acquisition_count)
                 for m, loc in self._localizers.items()}
 
-    def add_frame(self, frame: Frame) -> None:
+    def add_frame(self, frame: Frame, per_mode: Optional[Mapping[str, Frame]] = None) -> None:
+        """One image's markers. ``per_mode``: mode -> the same image's markers seen through that
+        mode's own intrinsics (the improved mode with a hand camera calibration file, which it
+        will run with: Eq. 2 must be fitted on the PnP depth it will correct); ``frame`` serves
+        the modes not in it. The ray correction (an improved-mode correction) is measured in the
+        improved mode's frame."""
+        ray_frame = (per_mode or {}).get("improved", frame)
         if not self.done:
-            self.camera = frame.camera
-            for m in frame.markers:
+            self.camera = ray_frame.camera
+            for m in ray_frame.markers:
                 self._centres.setdefault(m.id, []).append(np.asarray(m.center_undistorted, float))
         for mode, loc in self._localizers.items():
             if loc.depth is None:
-                loc.add_frame(frame, None)
+                loc.add_frame((per_mode or {}).get(mode, frame), None)
                 if loc.depth is not None:
                     self.samples[mode] = {i: m.sample for i, m in loc.depth.markers.items()}
                     self.stds[mode] = {i: m.std for i, m in loc.depth.markers.items()}

@@ -64,7 +64,8 @@ __all__ = [
     "refine_jointly", "BoardPlane", "board_plane", "Refusal", "CalibrationRefused", "rotation_spread_deg",
     "check_quality", "HandCameraCalibration", "calibrate_hand_camera", "calibrate_hand_camera_images",
     "detect_board_views", "drop_outlier_tags", "CameraCalibration",
-    "CameraMount", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for", "camera_mount_for",
+    "CameraMount", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for",
+    "camera_calibration_of", "camera_mount_for",
     "write_camera_to_hand", "plot_reprojection_errors",
     "pose_error",
 ]
@@ -1025,7 +1026,11 @@ def camera_calibration_for(perception: Optional[Mapping], source: str = "",
     """
     from dualgrasp.perception.settings import PerceptionSettings
 
-    settings = PerceptionSettings.from_mapping(perception, source)
+    return camera_calibration_of(PerceptionSettings.from_mapping(perception, source), log)
+
+
+def camera_calibration_of(settings, log: Optional[Callable[..., None]] = None) -> Optional[CameraCalibration]:
+    """:func:`camera_calibration_for` of loaded PerceptionSettings."""
     path = settings.camera_calibration_file
     if not path:
         return None

@@ -24,6 +24,7 @@ from dualgrasp.perception.calibration import (PAPER_ORDER, CalibrationCollector,
                                               calibration_points, calibration_summary, fit_calibration,
                                               plot_calibration, truth_ray_points, write_calibration)
 from dualgrasp.perception.detection import Frame, detect_markers, marker_setup_from_dict
+from dualgrasp.perception.hand_eye import camera_calibration_of
 from dualgrasp.perception.markers import make_detector
 from dualgrasp.perception.settings import PerceptionSettings
 from dualgrasp.ros import bagio
@@ -72,9 +73,11 @@ class CalibrationOptions:
 
 
 def collect_from_bag(path, configs, detector, sizes, image_topic: str = bagio.IMAGE_TOPIC,
-                     info_topic: str = bagio.CAMERA_INFO_TOPIC) -> CalibrationCollector:
+                     info_topic: str = bagio.CAMERA_INFO_TOPIC, calibration=None) -> CalibrationCollector:
     """Eq. 1 samples of every calibrated mode from one bag (images paired with the latest
-    camera_info).
+    camera_info). ``calibration`` (a perception.hand_eye.CameraCalibration, the improved mode's
+    camera_calibration_file): the improved mode's samples use its intrinsics, as it will at run
+    time (the paper mode's keep camera_info's).
 
     Raises:
         ValueError: unreadable bag, a topic missing, or fewer than n valid frames.
@@ -96,10 +99,17 @@ def collect_from_bag(path, configs, detector, sizes, image_topic: str = bagio.IM
                 continue
             if info is None or collector.done:
                 continue
-            camera = ros_conv.camera_model_from_info(info)
-            report = detect_markers(ros_conv.image_to_numpy(msg), camera, detector, sizes)
-            collector.add_frame(Frame(msg.header.stamp.to_sec(), ros_conv.strip_leading_slash(msg.header.frame_id),
-                                      camera, report.observations))
+            image, stamp = ros_conv.image_to_numpy(msg), msg.header.stamp.to_sec()
+            frame_id = ros_conv.strip_leading_slash(msg.header.frame_id)
+
+            def frame(camera):
+                return Frame(stamp, frame_id, camera, detect_markers(image, camera, detector, sizes).observations)
+            per_mode = {}
+            if calibration is not None and "improved" in configs:
+                per_mode["improved"] = frame(calibration.image_model(info.width, info.height, roi=info.roi,
+                                                                     binning_x=info.binning_x,
+                                                                     binning_y=info.binning_y))
+            collector.add_frame(frame(ros_conv.camera_model_from_info(info)), per_mode)
     if not collector.done:
         n = next(iter(configs.values())).n_frames
         raise ValueError(f"{path}: fewer than n = {n} valid frames (valid frames per mode: {collector.counts()})")
@@ -193,7 +203,7 @@ class LiveCalibration:
         return results
 
 
-def _collect_bags(options: CalibrationOptions, configs) -> List[Tuple[float, CalibrationCollector]]:
+def _collect_bags(options: CalibrationOptions, configs, calibration=None) -> List[Tuple[float, CalibrationCollector]]:
     markers = options.markers or str(shipped_config_path("markers.yaml"))
     setup = marker_setup_from_dict(load_yaml(markers), markers)
     detector = make_detector(setup.detector_config)
@@ -203,7 +213,7 @@ def _collect_bags(options: CalibrationOptions, configs) -> List[Tuple[float, Cal
         if not depth > 0:
             raise ValueError(f"true depth must be > 0 m, got {depth}")
         collected.append((depth, collect_from_bag(path, configs, detector, setup.sizes, options.image_topic,
-                                                  options.info_topic)))
+                                                  options.info_topic, calibration)))
     return collected
 
 
@@ -230,11 +240,13 @@ def run_calibration(options: CalibrationOptions, report: Report = print) -> Tupl
         n_frames = options.n_frames if options.n_frames is not None else perception.depth.n_frames
         order = options.order if options.order is not None else perception.depth.fit_order
         configs = calibration_configs(perception, n_frames)
+        # the improved mode's intrinsics at run time: Eq. 2 corrects the PnP depth they give
+        camera_calibration = camera_calibration_of(perception, log=lambda fmt, *a: report(fmt % a))
         if options.live:
             collected = LiveCalibration(configs, options.prompt).collect(options.depths, options.timeout, report)
             source = "live"
         else:
-            collected = _collect_bags(options, configs)
+            collected = _collect_bags(options, configs, camera_calibration)
             source = "bags " + ", ".join(pathlib.Path(b).name for b, _ in options.bags)
     except ValueError as exc:
         return 2, str(exc)

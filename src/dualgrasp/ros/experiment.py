@@ -61,7 +61,7 @@ def run(options, script: str, log: Callable = print) -> int:
         return run_demo(options, log)
     if options.faults:
         return run_campaign(options, log)
-    calibration = DepthCalibration(options.work_dir, log=log)
+    calibration = DepthCalibration(options.work_dir, log=log, camera_calibration=options.camera_calibration)
     if options.ik_trial:  # its own process: rospy cannot move to another master
         res = run_ik_trial(options, options.depth_model or calibration.model(), log)
         options.ik_trial.write_text(json.dumps(res.to_dict()))

@@ -167,17 +167,29 @@ class DepthCalibration:
         run: subprocess.run (injected for tests).
         log: where the fitted models' summaries go.
         frames: camera frames per calibration bag.
+        camera_calibration: the hand camera calibration file the improved mode will run with
+            (run_trials --camera-calibration): its Eq. 2 is fitted on the PnP depth of those
+            intrinsics (depth_model[_<lighting>]_camcal.yaml; the bags are shared). Without it, a
+            model fitted on camera_info's focal error (+1 % in the scenes) would bias every depth by
+            -1 % once the calibrated intrinsics remove that error.
     """
 
-    def __init__(self, work: Path, run: Callable = subprocess.run, log: Callable = print, frames: int = 20):
+    def __init__(self, work: Path, run: Callable = subprocess.run, log: Callable = print, frames: int = 20,
+                 camera_calibration: Optional[Path] = None):
         self.work, self._run, self._log, self.frames = Path(work), run, log, int(frames)
+        self.camera_calibration = None if camera_calibration is None else Path(camera_calibration).resolve()
 
     @staticmethod
     def _suffix(lighting: str) -> str:
         return "" if lighting == "natural" else f"_{lighting}"
 
     def model_path(self, lighting: str = "natural") -> Path:
-        return self.work / f"depth_model{self._suffix(lighting)}.yaml"
+        camcal = "" if self.camera_calibration is None else "_camcal"
+        return self.work / f"depth_model{self._suffix(lighting)}{camcal}.yaml"
+
+    def perception_path(self) -> Path:
+        """The perception.yaml calibrate_depth reads with a camera calibration (written by fit_command)."""
+        return self.work / "perception_camcal.yaml"
 
     def bag_path(self, lighting: str, height_mm: int) -> Path:
         return self.work / f"calibration{self._suffix(lighting)}" / f"h{height_mm:04d}.bag"
@@ -194,6 +206,9 @@ class DepthCalibration:
         cmd = ["rosrun", "dualgrasp", "calibrate_depth"]
         for h in CALIBRATION_HEIGHTS_MM:
             cmd += ["--bag", str(self.bag_path(lighting, h)), f"{h / 1000.0 - BAR_HEIGHT_M:.4f}"]
+        if self.camera_calibration is not None:
+            self.perception_path().write_text(f"camera_calibration_file: '{self.camera_calibration}'\n")
+            cmd += ["--perception", str(self.perception_path())]
         return cmd + ["--truth", "--out", str(self.model_path(lighting))]
 
     def model(self, lighting: str = "natural") -> Path:

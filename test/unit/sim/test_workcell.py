@@ -194,3 +194,22 @@ def test_depth_models_per_lighting(tmp_path):
     per = depth_models(cal, ["lighting", "natural", "lighting"])
     assert per == {"natural": tmp_path / "depth_model.yaml", "lighting": tmp_path / "depth_model_lighting.yaml"}
     assert depth_models(cal, []) == {"natural": tmp_path / "depth_model.yaml"}
+
+
+def test_with_a_camera_calibration_eq2_is_fitted_through_its_intrinsics(tmp_path):
+    """run_trials --camera-calibration: the improved mode runs with the calibrated intrinsics, so its
+    Eq. 2 is fitted on their PnP depth (calibrate_depth reads them from a perception.yaml naming the
+    file), into its own cached model; the bags are the same."""
+    run = FakeRun()
+    cal_file = tmp_path / "cam" / "camera_calibration.yaml"
+    cal = DepthCalibration(tmp_path, run=run, log=lambda *a: None, camera_calibration=cal_file)
+    (tmp_path / "calibration").mkdir()
+    for h in CALIBRATION_HEIGHTS_MM:  # the plain model's bags, already rendered
+        (tmp_path / "calibration" / f"h{h:04d}.bag").touch()
+    model = cal.model()
+    assert model == tmp_path / "depth_model_camcal.yaml" and cal.model_path("lighting").name == \
+        "depth_model_lighting_camcal.yaml"
+    (fit,) = run.calls
+    perception = fit[fit.index("--perception") + 1]
+    assert yaml.safe_load(open(perception)) == {"camera_calibration_file": str(cal_file.resolve())}
+    assert DepthCalibration(tmp_path).model_path() == tmp_path / "depth_model.yaml"
