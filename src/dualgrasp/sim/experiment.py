@@ -92,6 +92,8 @@ def parse_options(argv: Sequence[str], doc: str) -> argparse.Namespace:
     for name in ("depth_model", "demo", "out", "camera_calibration"):
         if getattr(args, name) is not None:
             setattr(args, name, getattr(args, name).resolve())
+    if args.errors and ("/" in args.errors or args.errors.endswith((".yaml", ".yml"))):
+        args.errors = str(Path(args.errors).expanduser().resolve())  # a file: the nodes run in ROS_HOME
     if not 1 <= args.trials <= 10:
         p.error("--trials must be 1..10")
     if args.mode == "paper" and (args.verify or args.camera_calibration is not None):

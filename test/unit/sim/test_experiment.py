@@ -24,6 +24,9 @@ def test_defaults_and_resolved_paths(tmp_path):
     o = parse_options(["--out", "x.md", "--demo", "d", "--depth-model", "m.yaml"], DOC)
     assert o.out.is_absolute() and o.demo.is_absolute() and o.depth_model.is_absolute()
     assert o.argv == ["--out", "x.md", "--demo", "d", "--depth-model", "m.yaml"]
+    # an error profile file is resolved (the nodes run in ROS_HOME); a shipped name stays a name
+    assert Path(parse_options(["--errors", "profiles/x.yaml"], DOC).errors).is_absolute()
+    assert parse_options(["--errors", "baxter"], DOC).errors == "baxter"
 
 
 @pytest.mark.parametrize("argv", [["--trials", "0"], ["--trials", "11"], ["--table2-trials", "12"], ["--table", "3"],
