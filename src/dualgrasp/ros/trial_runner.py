@@ -18,9 +18,9 @@ The workcell is launch/sim.launch (sim_world, perception, controllers, mock Baxt
    each TRUE gripper tip was on its rib when it clamped).
 
 Every wait has a timeout on the wall clock (a guard against a hang; on simulated time the trial's
-own timeouts are the controllers'), except the grasp's result and the service calls: those run on
-the workcell's clock with a wall backstop, so that a machine loaded by workcells side by side slows a
-trial without failing it; a trial that times out is recorded as failed with the reason.
+own timeouts are the controllers'), except the grasp's result, the fresh targets and marker frames
+after a reset, and the service calls: those run on the workcell's clock with a wall backstop, so
+that a machine loaded by workcells side by side slows a trial without failing it; a trial that times out is recorded as failed with the reason.
 The record holds the trial's wall time and its simulated time (ROS time; equal on the wall clock).
 Frames: ``base``; units: metres, radians, seconds.
 """
@@ -187,7 +187,8 @@ class WorkcellClient:
             with self._lock:
                 return sum(1 for t in self._marker_stamps if t > after_stamp)
         wait_for(lambda: n_fresh() >= count, timeout, rate=20.0,
-                 description=lambda: f"{count} detector frames after the reset (got {n_fresh()})")
+                 description=lambda: f"{count} detector frames after the reset (got {n_fresh()})",
+                 clock=clock_s, sleep=sleep_s)
 
     def _on_truth(self, msg):
         try:
@@ -299,7 +300,7 @@ class WorkcellClient:
             extra = " with a hand-selected target" if need_selection else ""
             return f"{count} fresh target messages{extra} (got {n})"
 
-        return wait_for(ready, timeout, rate=20.0, description=describe)
+        return wait_for(ready, timeout, rate=20.0, description=describe, clock=clock_s, sleep=sleep_s)
 
     def truth(self, timeout: float = 5.0) -> dict:
         return wait_for(lambda: self._truth, timeout, rate=20.0, description="the world's truth JSON")
