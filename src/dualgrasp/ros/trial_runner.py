@@ -63,6 +63,7 @@ __all__ = ["RunnerTimeouts", "WorkcellClient", "grasp_point_errors", "marker_pai
 MASTER_TIMEOUT_S = 60.0  # a workcell's roslaunch has its master up
 _TERMINAL_GOAL_STATES = (GoalStatus.PREEMPTED, GoalStatus.SUCCEEDED, GoalStatus.ABORTED, GoalStatus.REJECTED,
                          GoalStatus.RECALLED, GoalStatus.LOST)
+RESULT_AFTER_STATUS_S = 5.0  # the grasp's result arrives within this of its final status [s of the workcell]
 _GOAL_STATE_NAMES = {getattr(GoalStatus, n): n for n in ("PENDING", "ACTIVE", "PREEMPTED", "SUCCEEDED", "ABORTED",
                                                          "REJECTED", "PREEMPTING", "RECALLING", "RECALLED", "LOST")}
 
@@ -319,7 +320,12 @@ class WorkcellClient:
             self.client.cancel_goal()
             return None
         self.last_state = self.client.get_state()
-        self.last_result = self.client.get_result()  # None when the client lost the goal (LOST)
+        try:  # the goal's status can arrive before its result (two topics): give the result a moment
+            self.last_result = wait_for(self.client.get_result, RESULT_AFTER_STATUS_S, rate=20.0,
+                                        description="the grasp result after its final status",
+                                        clock=clock_s, sleep=sleep_s)
+        except WaitTimeout:  # the client lost the goal (LOST), or the result never came
+            self.last_result = None
         return self.last_result
 
     def judge(self) -> dict:
