@@ -61,14 +61,19 @@ def run_command(mode, profile, rows, trials, work, out, resume):
     return cmd + (["--resume"] if resume else [])
 
 
+def _short(reason: str, width: int = 90) -> str:
+    """A trial's reason, shortened for a table cell (no '|')."""
+    text = reason.replace("|", "/").strip() or "-"
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def row_text(source, mode, records):
     es = tr.error_summary(records)
     summary = summary_line(records).replace("summary: ", "")
 
     def mm(key):
         return f"{1000 * es[key]:.1f}" if key in es else "-"
-    failures = sorted({r.reason.split(":")[0] + (": " + r.note.split(":")[0] if r.note else "")
-                       for r in records if not (r.sg and r.rs)})
+    failures = sorted({_short(r.reason) for r in records if not (r.sg and r.rs)})
     return (f"| {source} | {mode} | {summary} | {mm('left_error_median')} / {mm('right_error_median')} | "
             f"{mm('true_grip_left_median')} / {mm('true_grip_right_median')} | {'; '.join(failures) or '-'} |")
 
