@@ -34,6 +34,7 @@ from dualgrasp.perception.localizer import (DepthEstimate, FrameOutcome, FrameSt
 from dualgrasp.perception.selection import SelectionTracker
 from dualgrasp.perception.verification import MarkerFix, NearRangeSample
 from dualgrasp.validation import check_positive
+from dualgrasp.waiting import default_wall_limit
 from dualgrasp.waiting import ros_is_shutdown
 
 __all__ = ["LiveMarkerDetector", "AcquisitionState", "AcquisitionFailure", "AcquisitionResult", "TargetClearing",
@@ -382,14 +383,17 @@ class LiveLocalizer:
             if self.localizer.depth is None:
                 return VerificationResult({}, False, "no depth acquired: nothing to verify against")
             sample = self._near = NearRangeSample(ids, frames, self.seconds(self.now()))
-        deadline = time.monotonic() + timeout_s
+        # on ROS time (the frames' clock): in the simulated workcell a loaded machine slows the
+        # frames and this wait alike; the wall backstop ends it if that clock stops
+        deadline = self.seconds(self.now()) + timeout_s
+        wall_deadline = time.monotonic() + default_wall_limit(timeout_s)
         with self._lock:
             try:
                 while not sample.complete:
-                    remaining = deadline - time.monotonic()
+                    remaining = deadline - self.seconds(self.now())
                     if self._near is not sample:
                         return VerificationResult(sample.fixes(), False, "superseded by a newer verification")
-                    if remaining <= 0.0 or self.is_shutdown():
+                    if remaining <= 0.0 or time.monotonic() >= wall_deadline or self.is_shutdown():
                         counts = ", ".join(f"id {i}: {n}/{sample.frames}" for i, n in sample.counts().items())
                         return VerificationResult(sample.fixes(), False,
                                                   f"markers not located in {sample.frames} frames within "

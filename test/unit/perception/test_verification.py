@@ -94,10 +94,15 @@ def test_verify_markers_answers_with_frames_taken_after_the_request(model_file):
 
 
 def test_verify_markers_times_out_with_what_it_saw(model_file):
+    """The timeout runs on the frames' clock (ROS time: simulated in the workcell, where a slow
+    machine slows both), not on the wall clock."""
     rig = Rig(model_file)
     rig.frame(), rig.frame()
     thread, answer = _verify_in_thread(rig, frames=3, timeout_s=1.0)
     rig.frame(markers={0: BAR[0]}, pose=NEAR)  # the right marker out of view
+    time.sleep(1.2)  # more than the timeout of wall time, while ROS time stands still: still waiting
+    assert thread.is_alive() and rig.live.verifying
+    rig.t += 1.0
     thread.join(5.0)
     result = answer["r"]
     assert not rig.live.verifying and not result.complete and "id 0: 1/3, id 1: 0/3" in result.message
