@@ -20,7 +20,8 @@ The workcell is launch/sim.launch (sim_world, perception, controllers, mock Baxt
 Every wait has a timeout on the wall clock (a guard against a hang; on simulated time the trial's
 own timeouts are the controllers'), except the grasp's result, the fresh targets and marker frames
 after a reset, and the service calls: those run on the workcell's clock with a wall backstop, so
-that a machine loaded by workcells side by side slows a trial without failing it; a trial that times out is recorded as failed with the reason.
+that a machine loaded by workcells side by side slows a trial without failing it; a trial that
+times out is recorded as failed with the reason.
 The record holds the trial's wall time and its simulated time (ROS time; equal on the wall clock).
 Frames: ``base``; units: metres, radians, seconds.
 """
