@@ -34,8 +34,7 @@ from dualgrasp.perception.localizer import (DepthEstimate, FrameOutcome, FrameSt
 from dualgrasp.perception.selection import SelectionTracker
 from dualgrasp.perception.verification import MarkerFix, NearRangeSample
 from dualgrasp.validation import check_positive
-from dualgrasp.waiting import default_wall_limit
-from dualgrasp.waiting import ros_is_shutdown
+from dualgrasp.waiting import default_wall_limit, ros_is_shutdown
 
 __all__ = ["LiveMarkerDetector", "AcquisitionState", "AcquisitionFailure", "AcquisitionResult", "TargetClearing",
            "LiveLocalizer", "VerificationResult"]

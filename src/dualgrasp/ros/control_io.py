@@ -423,9 +423,10 @@ class HeartbeatPublisher:
 def subscribe_heartbeat(topic: str, peer: PeerWatch) -> rospy.Subscriber:
     """Every heartbeat on ``topic`` is a beat of ``peer`` (receipt time on its clock); in lockstep a
     counted stream, so every beat is received before the tick after it (queue of 10: none dropped)."""
-    counted = lockstep().consumer(topic)
+    client = lockstep()
+    counted = client.consumer(topic)
     return rospy.Subscriber(topic, Heartbeat, counted(lambda m: peer.beat(status_from_heartbeat(m))),
-                            queue_size=10 if lockstep().enabled else 1, tcp_nodelay=True)
+                            queue_size=10 if client.enabled else 1, tcp_nodelay=True)
 
 
 class RobotStateWatch:

@@ -64,6 +64,8 @@ __all__ = ["RunnerTimeouts", "WorkcellClient", "grasp_point_errors", "marker_pai
 MASTER_TIMEOUT_S = 60.0  # a workcell's roslaunch has its master up
 _TERMINAL_GOAL_STATES = (GoalStatus.PREEMPTED, GoalStatus.SUCCEEDED, GoalStatus.ABORTED, GoalStatus.REJECTED,
                          GoalStatus.RECALLED, GoalStatus.LOST)
+#: waits on the workcell's clock (simulated time in the lockstep workcell), with the wall backstop
+_ON_WORKCELL_CLOCK = {"clock": clock_s, "sleep": sleep_s}
 RESULT_AFTER_STATUS_S = 5.0  # the grasp's result arrives within this of its final status [s of the workcell]
 _GOAL_STATE_NAMES = {getattr(GoalStatus, n): n for n in ("PENDING", "ACTIVE", "PREEMPTED", "SUCCEEDED", "ABORTED",
                                                          "REJECTED", "PREEMPTING", "RECALLING", "RECALLED", "LOST")}
@@ -190,7 +192,7 @@ class WorkcellClient:
                 return sum(1 for t in self._marker_stamps if t > after_stamp)
         wait_for(lambda: n_fresh() >= count, timeout, rate=20.0,
                  description=lambda: f"{count} detector frames after the reset (got {n_fresh()})",
-                 clock=clock_s, sleep=sleep_s)
+                 **_ON_WORKCELL_CLOCK)
 
     def _on_truth(self, msg):
         try:
@@ -302,7 +304,7 @@ class WorkcellClient:
             extra = " with a hand-selected target" if need_selection else ""
             return f"{count} fresh target messages{extra} (got {n})"
 
-        return wait_for(ready, timeout, rate=20.0, description=describe, clock=clock_s, sleep=sleep_s)
+        return wait_for(ready, timeout, rate=20.0, description=describe, **_ON_WORKCELL_CLOCK)
 
     def truth(self, timeout: float = 5.0) -> dict:
         return wait_for(lambda: self._truth, timeout, rate=20.0, description="the world's truth JSON")
@@ -316,7 +318,7 @@ class WorkcellClient:
         self.client.send_goal(goal)
         try:  # on the workcell's clock: on simulated time a loaded machine slows the trial, not its outcome
             wait_for(lambda: self.client.get_state() in _TERMINAL_GOAL_STATES, self.t.grasp, rate=20.0,
-                     description="the grasp result", clock=clock_s, sleep=sleep_s)
+                     description="the grasp result", **_ON_WORKCELL_CLOCK)
         except WaitTimeout:
             self.client.cancel_goal()
             return None
@@ -324,7 +326,7 @@ class WorkcellClient:
         try:  # the goal's status can arrive before its result (two topics): give the result a moment
             self.last_result = wait_for(self.client.get_result, RESULT_AFTER_STATUS_S, rate=20.0,
                                         description="the grasp result after its final status",
-                                        clock=clock_s, sleep=sleep_s)
+                                        **_ON_WORKCELL_CLOCK)
         except WaitTimeout:  # the client lost the goal (LOST), or the result never came
             self.last_result = None
         return self.last_result
