@@ -188,7 +188,7 @@ class DepthCalibration:
         return self.work / f"depth_model{self._suffix(lighting)}{camcal}.yaml"
 
     def perception_path(self) -> Path:
-        """The perception.yaml calibrate_depth reads with a camera calibration (written by fit_command)."""
+        """The perception.yaml calibrate_depth reads with a camera calibration (written by model())."""
         return self.work / "perception_camcal.yaml"
 
     def bag_path(self, lighting: str, height_mm: int) -> Path:
@@ -206,8 +206,7 @@ class DepthCalibration:
         cmd = ["rosrun", "dualgrasp", "calibrate_depth"]
         for h in CALIBRATION_HEIGHTS_MM:
             cmd += ["--bag", str(self.bag_path(lighting, h)), f"{h / 1000.0 - BAR_HEIGHT_M:.4f}"]
-        if self.camera_calibration is not None:
-            self.perception_path().write_text(f"camera_calibration_file: '{self.camera_calibration}'\n")
+        if self.camera_calibration is not None:  # the file: written by model() before the fit
             cmd += ["--perception", str(self.perception_path())]
         return cmd + ["--truth", "--out", str(self.model_path(lighting))]
 
@@ -225,6 +224,8 @@ class DepthCalibration:
                 if res.returncode != 0:
                     raise CalibrationFailed(f"make_scene_bag h{h:04d} ({lighting}) failed: "
                                             f"{(res.stderr or '').strip()[-_LOG_TAIL_CHARS:]}")
+        if self.camera_calibration is not None:
+            self.perception_path().write_text(f"camera_calibration_file: '{self.camera_calibration}'\n")
         res = self._run(self.fit_command(lighting), capture_output=True, text=True)
         if res.returncode != 0:
             raise CalibrationFailed(f"calibrate_depth failed: {(res.stderr or '').strip()[-_LOG_TAIL_CHARS:]}")
