@@ -92,7 +92,10 @@ lighting:
   # vignetting: 0.15         # relative gain lost in the corners
   # spot: {u: 0.62, v: 0.38, radius: 0.25, strength: 0.30}  # highlight (lighting preset)
 
-# hand: {pixel: [u, v] | over_object: NAME, pixel_offset: [du, dv], scale: 1.0, rotation: 0.0}
+# hand: {pixel: [u, v] | over_object: NAME, pixel_offset: [du, dv], scale: 1.0, rotation: 0.0,
+#        withdraw: on_motion, withdraw_after_s: 1.0}
+#   withdraw: on_motion (default: the operator takes the hand away withdraw_after_s [s] after the
+#   robot first moves, dualgrasp.sim.operator) or never (the cut-out stays at its pixel in every frame)
 
 # Fig. 7(a): approximate target positions (centre and four around it), each without
 # ("straight", yaw -90 deg) and with ("deflected", yaw -90 deg +/- 20 deg) deflection.

@@ -8,7 +8,10 @@ b) moving the left arm (JointCommand stream through dualgrasp.robot.client.Limb)
    consistently: the markers move in the image and still match the projection;
 c) grasp physics with the mock: both grippers closed on the ribs (IK to the truth marker poses)
    grip the bar (mock gripping, truth "held"), a synchronised lift carries it (truth z and the
-   image follow), lowering and opening places it: the judge says SG and RS.
+   image follow), lowering and opening places it: the judge says SG and RS;
+d) the Table 2 operator's hand (table2_NL4.yaml) is in the frames while the robot stands and has
+   left them a second after the left arm moved (dualgrasp.sim.operator), also when the arm is back
+   where it stood: the hand's truth box differs between the two frames, the rest of the image not.
 """
 import json
 import math
@@ -222,6 +225,34 @@ class SimWorldCheck(unittest.TestCase):
         # placed where it was grasped (the test launch sets ~place_offset 0): within 3 mm
         self.assertLess(verdict["position_error"], 0.003, verdict)
         rospy.loginfo("judge: %s", verdict)
+
+    def test_d_the_operator_hand_leaves_when_the_robot_moves(self):
+        scene, variant = rospy.get_param("/sim_world/scene"), rospy.get_param("/sim_world/variant", "")
+        rospy.set_param("/sim_world/scene", str(package_file("config", "scenes", "table2_NL4.yaml")))
+        rospy.set_param("/sim_world/variant", "")
+        try:
+            self.assertTrue(self.reset().success)
+            wait_for(lambda: self.truth is not None and self.truth.get("hand"), 10.0, description="the hand's truth")
+            u0, v0, u1, v1 = (int(round(x)) for x in self.truth["hand"]["box_px"])
+            pointing = image_to_numpy(self.image_after(rospy.Time.now())).astype(float)
+            left = self.limbs["left"]
+            q0 = left.joint_positions()
+            left.set_speed_ratio(1.0)
+            left.move_to_positions(q0 + np.array([0.06, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), threshold=0.002, timeout=10.0)
+            rospy.sleep(1.2)   # the operator's reaction time (dualgrasp.sim.operator.WITHDRAW_AFTER_S) has passed
+            left.move_to_positions(q0, threshold=0.002, timeout=10.0)
+            withdrawn = image_to_numpy(self.image_after(rospy.Time.now())).astype(float)
+            diff = np.abs(pointing - withdrawn).mean(axis=2)
+            inside = np.zeros(diff.shape, bool)
+            inside[v0:v1 + 1, u0:u1 + 1] = True
+            rospy.loginfo("operator hand: mean change %.1f DN inside its box, %.1f DN outside",
+                          diff[inside].mean(), diff[~inside].mean())
+            self.assertGreater(diff[inside].mean(), 15.0, "the hand did not leave the view")
+            self.assertLess(diff[~inside].mean(), 0.2 * diff[inside].mean(), "the view changed outside the hand")
+        finally:
+            rospy.set_param("/sim_world/scene", scene)
+            rospy.set_param("/sim_world/variant", variant)
+            self.reset()
 
 
 if __name__ == "__main__":

@@ -12,7 +12,9 @@ Holds a scene (dualgrasp.sim.scene) and runs, on ROS time (:class:`~dualgrasp.si
   extrinsic error, moved by a held bar's compliance) with the objects at their current poses;
   the image is stamped with the robot's clock at the capture (offset, drift, jitter of the mock's
   robot_errors document) and published the sampled camera latency later, once /tf has the
-  (nominal) camera pose at that stamp (which is what perception looks up).
+  (nominal) camera pose at that stamp (which is what perception looks up). A scene's operator
+  hand (Table 2) is in the frames until a reaction time after the camera first moves
+  (dualgrasp.sim.operator: the operator steps back when the robot moves).
 
 On the lockstep clock (launch/sim.launch) the node is an actor: it acts at exactly the ticks its
 schedule names, on the true poses of the tick before (the mock publishes a tick's truth while
@@ -74,6 +76,7 @@ from dualgrasp.sim import world as wd
 from dualgrasp.sim.errors import WorldErrors, load_profile
 from dualgrasp.sim.lockstep import LockstepConfig
 from dualgrasp.sim.node_params import SimWorldParams
+from dualgrasp.sim.operator import OperatorHand
 from dualgrasp.sim.render import SceneRenderer
 from dualgrasp.sim.scene import load_scene
 from dualgrasp.sim.truth import reset_summary, truth_document
@@ -140,6 +143,7 @@ class SimWorldNode:
         self.frame_index = 0
         self.scene_key = None
         self.scene = self.renderer = self.world = None
+        self.operator = None   # the Table 2 operator's hand (OperatorHand) of a scene with one
         self._last_truth = (None, 0.0)
         self._widths = {s: None for s in SIDES}
         self._render_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="render")
@@ -224,6 +228,9 @@ class SimWorldNode:
             self.world.reset(params.poses())
             self.camera_setup = self.scene.camera
             self.frame_index = 0
+            # the operator points again (Table 2): the hand is in the frames until the robot moves
+            hand = self.scene.hand
+            self.operator = None if hand is None else OperatorHand(hand.withdraw, hand.withdraw_after_s)
             # auto-exposure starts each trial afresh (same seed, same gains: the trial repeats)
             self.renderer.exposure = self.renderer.exposure_state()
         self._publish_truth(force=True)
@@ -357,6 +364,8 @@ class SimWorldNode:
             correction = self.world.gripper_correction("left")
             extra = {} if T_prev is None else {
                 "camera_twist": camera_twist(correction @ T_prev, correction @ T_cam, TWIST_INTERVAL_S)}
+            if self.operator is not None:
+                extra["hand"] = self._operator_hand_visible(t, correction @ T_cam)
             request = RenderRequest(correction @ T_cam, self.world.object_poses(), self.frame_index, t,
                                     self.image_clock.stamp(t), extra)
             renderer, camera = self.renderer, self.camera_setup
@@ -368,6 +377,16 @@ class SimWorldNode:
                 self.schedule.publish_later(wake, frame)
         if now:
             self.publish_frame(frame)
+
+    def _operator_hand_visible(self, t, T_cam) -> bool:
+        """Whether the operator's hand is in the frame captured at ``t`` (dualgrasp.sim.operator);
+        logs the withdrawal once. Called under the lock."""
+        was = self.operator.motion_onset
+        visible = self.operator.visible(t, T_cam)
+        if was is None and self.operator.motion_onset is not None:
+            rospy.loginfo("sim_world: the robot moves (t = %.2f s): the operator's hand leaves the view in %.2f s",
+                          self.operator.motion_onset, self.operator.withdraw_after_s)
+        return visible
 
     def _previous_camera_pose(self, t):
         """The true camera pose TWIST_INTERVAL_S before ``t`` (the motion blur's velocity), or None

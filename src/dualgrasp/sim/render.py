@@ -176,7 +176,7 @@ class SceneRenderer:
 
     def render(self, T_base_camera=None, frame_index: int = 0, seed: Optional[int] = None,
                object_poses: Optional[Mapping[str, np.ndarray]] = None, camera_twist: Optional[Sequence[float]] = None,
-               exposure: Optional[ExposureState] = None) -> np.ndarray:
+               exposure: Optional[ExposureState] = None, hand: bool = True) -> np.ndarray:
         """One raw camera frame (H, W, 3) uint8 BGR.
 
         Args:
@@ -191,6 +191,8 @@ class SceneRenderer:
             exposure: with ``camera.exposure: auto``, the auto-exposure state this frame is
                 exposed with and that is moved after it (:meth:`exposure_state`; default the
                 renderer's own :attr:`exposure`). Ignored with a fixed exposure gain.
+            hand: whether the scene's hand is in this frame (False: the operator withdrew it,
+                dualgrasp.sim.operator); no effect in a scene without one.
         Raises:
             ValueError: a pose is not a rigid transform, an unknown object name, a twist that
                 is not 6 finite numbers.
@@ -203,7 +205,7 @@ class SceneRenderer:
             self._cache_img = self._render_geometry(T, poses)
             self._cache_key = key
         img = self._cache_img
-        if self._hand is not None:
+        if self._hand is not None and hand:
             img = self._paste_hand(img.copy())
         moving = camera_twist is not None and np.any(check_finite_array(camera_twist, "camera_twist", shape=(6,)))
         depth = self.depth_map(T, object_poses) if (moving or self.former.needs_depth) else None

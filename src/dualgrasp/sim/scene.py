@@ -43,6 +43,7 @@ from dualgrasp.perception.camera import baxter_camera_info_fields
 from dualgrasp.transforms import compose, invert_transform, make_transform, transform_points
 from dualgrasp.validation import check_finite_scalar
 from dualgrasp.config import check_keys, deep_merge
+from dualgrasp.sim.operator import WITHDRAW_AFTER_S, HandWithdrawal
 
 __all__ = [
     "BAXTER_CAMERA_MODES",
@@ -196,7 +197,7 @@ _SCENE_SCHEMA: Dict[str, Any] = {
     "lighting": {"preset": None, "gain": None, "offset": None, "gradient": None, "vignetting": None,
                  "spot": {"u": None, "v": None, "radius": None, "strength": None}},
     "hand": {"pixel": None, "over_object": None, "pixel_offset": None, "scale": None, "rotation": None,
-             "image": None, "center_px": None},
+             "image": None, "center_px": None, "withdraw": None, "withdraw_after_s": None},
 }
 
 
@@ -457,6 +458,9 @@ class HandSpec:
         clockwise as seen on screen; image_path: RGBA cut-out (default data/hand/hand_rgba.png);
         center_px: hand centre in the cut-out's pixels (data/hand/README.md).
         over_object: the object whose centre it was placed over, if any.
+        withdraw: when the operator takes the hand away (``on_motion``: a reaction time after
+            the robot first moves; ``never``); withdraw_after_s: that reaction time [s]
+            (dualgrasp.sim.operator, its defaults and their source).
     """
 
     pixel: Tuple[float, float]
@@ -465,6 +469,8 @@ class HandSpec:
     image_path: str
     center_px: Tuple[float, float]
     over_object: Optional[str] = None
+    withdraw: HandWithdrawal = HandWithdrawal.ON_MOTION
+    withdraw_after_s: float = WITHDRAW_AFTER_S
 
 
 @dataclass(frozen=True)
@@ -952,10 +958,14 @@ def _parse_hand(d: Mapping, objects: Sequence[BarObject], camera: CameraSetup) -
         image_path = str(package_root() / image_path)
     if not Path(image_path).is_file():
         raise _err("hand.image", f"cut-out not found: {image_path}")
+    withdraw = str(d.get("withdraw", HandWithdrawal.ON_MOTION.value))
+    if withdraw not in {w.value for w in HandWithdrawal}:
+        raise _err("hand.withdraw", f"unknown {withdraw!r}; known: {[w.value for w in HandWithdrawal]}")
     return HandSpec(pixel=(float(u), float(v)), scale=_num(d, "scale", "hand", 1.0, positive=True),
                     rotation=_num(d, "rotation", "hand", 0.0), image_path=image_path,
                     center_px=tuple(_vec(d, "center_px", "hand", 2, HAND_CUTOUT_CENTER_PX).tolist()),
-                    over_object=over)
+                    over_object=over, withdraw=HandWithdrawal(withdraw),
+                    withdraw_after_s=_num(d, "withdraw_after_s", "hand", WITHDRAW_AFTER_S, nonneg=True))
 
 
 #: Centre of the hand in data/hand/hand_rgba.png [px] (mask centroid, see data/hand/README.md).

@@ -203,6 +203,8 @@ def test_hand_is_pasted_at_its_truth(detector):
     assert truth[2]["center_px"][0] < h["center_px"][0] < truth[3]["center_px"][0]
     # and it does not hide any marker
     assert sorted(d.id for d in detector.detect(with_hand)) == [0, 1, 2, 3]
+    # a frame after the operator withdrew it (dualgrasp.sim.operator) is the handless scene's
+    assert np.array_equal(r.render(hand=False), no_hand)
 
 
 def test_moved_object_moves_its_markers(detector):

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from dualgrasp.config import load_yaml
 from dualgrasp.errors import ConfigError
 from dualgrasp.robot.kinematics import load_urdf
+from dualgrasp.sim.operator import WITHDRAW_AFTER_S, HandWithdrawal
 from dualgrasp.sim.scene import (BAXTER_CAMERA_MODES, LIGHTING_PRESETS, check_scene_keys, deep_merge, load_scene,
                                  load_scene_mapping, marker_corners, parse_overrides, parse_scene, scene_truth)
 from dualgrasp.transforms import invert_transform, transform_points
@@ -119,7 +120,15 @@ def test_table2_scenes_have_interference_marker_and_hand():
         s = load_scene(SCENES / name)
         assert sorted(m.id for m in s.markers) == [0, 1, 2, 3]
         assert s.hand is not None and s.hand.over_object == "bar_b"
+        # the operator steps back when the robot moves (dualgrasp.sim.operator's defaults)
+        assert s.hand.withdraw is HandWithdrawal.ON_MOTION and s.hand.withdraw_after_s == WITHDRAW_AFTER_S
     assert load_scene(SCENES / "table2_EL4.yaml").lighting.preset == "lighting"
+    kept = load_scene(SCENES / "table2_NL4.yaml", overrides={"hand": {"withdraw": "never", "withdraw_after_s": 2.5}})
+    assert kept.hand.withdraw is HandWithdrawal.NEVER and kept.hand.withdraw_after_s == 2.5
+    with pytest.raises(ValueError, match="hand.withdraw"):
+        load_scene(SCENES / "table2_NL4.yaml", overrides={"hand": {"withdraw": "later"}})
+    with pytest.raises(ValueError, match="withdraw_after_s"):
+        load_scene(SCENES / "table2_NL4.yaml", overrides={"hand": {"withdraw_after_s": -1.0}})
 
 
 def test_camera_from_joint_angles_is_the_urdf_fk():
