@@ -724,7 +724,7 @@ class PhaseExecutor:
         elif self.hold is not None and phase.gripper == "open":
             self.hold.clear()
         right_first = call.reply.start_stamp if call.reply.start_stamp is not None else math.nan
-        return PhaseOutcome(True, "", (), duration, self._skew(phase, times, q), start,
+        return PhaseOutcome(True, "", (), duration, self._skew(phase, times, q, start), start,
                             left_first if left_first is not None else math.nan, right_first)
 
     @staticmethod
@@ -740,11 +740,19 @@ class PhaseExecutor:
         return PhaseOutcome.failed(f"phase {phase.name}: " + "; ".join(f.message for f in faults),
                                    [f.kind for f in faults], duration, start)
 
-    def _skew(self, phase: Phase, times, q) -> float:
+    def _skew(self, phase: Phase, times, q, start: float) -> float:
+        """The arms' start skew [s] from the phase's joint_states recording, NaN when not measurable.
+        Each arm's onset is measured from where it stood when the motion started (the last sample
+        at or before ``start``), not from the plan's first point: a real arm rests up to its
+        steady-state error (0.5 deg a joint) off its commanded pose, more than the onset threshold,
+        and would read as moving from the first sample."""
         thr = self.settings.skew_threshold
         off_l = sync.planned_onset(phase.times, phase.left, thr)
         off_r = sync.planned_onset(phase.times, phase.right, thr)
+        times, q = np.asarray(times, float), np.asarray(q, float)
         if off_l is None or off_r is None or len(times) < 2:
             return math.nan
-        m = sync.measure_start_skew(times, q[:, :7], q[:, 7:], phase.left[0], phase.right[0], thr, off_l, off_r)
+        i0 = max(0, int(np.searchsorted(times, start, side="right")) - 1)
+        times, q = times[i0:], q[i0:]
+        m = sync.measure_start_skew(times, q[:, :7], q[:, 7:], q[0, :7], q[0, 7:], thr, off_l, off_r)
         return math.nan if m.abs_skew is None else m.abs_skew

@@ -250,6 +250,26 @@ def test_executor_runs_both_arms_from_one_stamp(clock):
     assert aux.requests[1].sequence == 42  # numbers increase
 
 
+def test_start_skew_is_measured_from_where_each_arm_stands_not_from_its_plan(clock):
+    # a real arm rests up to its steady-state error off the commanded pose (JTAS: < 0.5 deg a
+    # joint): here the right arm 0.005 rad off on two joints, more than the onset threshold
+    phase = _phase()
+    start = clock.now() + SETTINGS.start_margin
+    t, q = _recording(phase, start, skew=0.004)
+    q = q.copy()
+    q[:, 8:10] += 0.005
+    ex, *_ = _executor(clock, recording=(t, q))
+    outcome = ex.run(phase)
+    assert outcome.success
+    assert outcome.start_skew == pytest.approx(0.004, abs=1e-3)
+    # an arm that moves before the start (the end of the previous phase's settling) is not an onset
+    start = clock.now() + SETTINGS.start_margin
+    t, q_early = _recording(phase, start, skew=0.004)
+    q_early[t < start - 0.05, :7] -= 0.01
+    ex, *_ = _executor(clock, recording=(t, q_early))
+    assert ex.run(phase).start_skew == pytest.approx(0.004, abs=1e-3)
+
+
 def test_executor_delay_mode(clock):
     ex, left, *_ = _executor(clock, s=settings(sync_mode="delay", delay=0.2, tracking_tolerance=0.0,
                                                motion_watch_distance=0.0))
