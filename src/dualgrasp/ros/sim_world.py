@@ -241,41 +241,50 @@ class SimWorldNode:
         self.gripper_state[side] = msg
 
     def _true_pose(self, frame, t, wait: float):
-        """True T_base_frame (4, 4) from the truth channel: at ROS time ``t`` [s] exactly (waiting
-        up to ``wait`` wall seconds for the mock's message of that tick), or the latest (``t``
-        None, or on the wall clock: then no older than ``max_tf_age``); None (warned) if none."""
+        """True T_base_frame (4, 4) of one frame (:meth:`_true_poses`), or None (warned)."""
+        found = self._true_poses([frame], t, wait)
+        return None if found is None else found[frame]
+
+    def _true_poses(self, frames, t, wait: float):
+        """{frame: true T_base_frame (4, 4)} from the truth channel, all of one robot tick: at ROS
+        time ``t`` [s] exactly (waiting up to ``wait`` wall seconds for the mock's message of that
+        tick), or the latest tick they all have (``t`` None, or on the wall clock: then no older
+        than ``max_tf_age``); None (warned) if none."""
         exact = t is not None and self.lockstep.enabled
         stamp = rospy.Time.from_sec(t) if exact else None
         deadline = time.monotonic() + wait
         while True:
             try:
-                T, got = self.truth.pose(frame, stamp)
+                poses, got = self.truth.poses(frames, stamp)
                 break
             except _TF_ERRORS + (tf2_ros.TransformException,) as exc:
                 if time.monotonic() > deadline or rospy.is_shutdown():
-                    rospy.logwarn_throttle(WARN_PERIOD_S, "sim_world: no true pose of %s%s: %s", frame,
+                    rospy.logwarn_throttle(WARN_PERIOD_S, "sim_world: no true pose of %s%s: %s", ", ".join(frames),
                                            f" at {t:.3f}" if exact else "", exc)
                     return None
                 time.sleep(POLL_S)
         if not exact and t is not None:
             age = t - got.to_sec()
             if age > self.params.max_tf_age:
-                rospy.logwarn_throttle(WARN_PERIOD_S, "sim_world: the true pose of %s is %.2f s old", frame, age)
+                rospy.logwarn_throttle(WARN_PERIOD_S, "sim_world: the true pose of %s is %.2f s old",
+                                       ", ".join(frames), age)
                 return None
-        return T
+        return poses
 
     def _gripper_inputs(self, t):
         """{side: GripperInput} from the true poses at ``t`` and the gripper states, or None
         (warned) while one is missing."""
         inputs = {}
+        # both grippers of one robot tick (the physics judges their relative pose)
+        poses = self._true_poses([self.params.gripper_frames[s] for s in SIDES], t, self.params.truth_timeout)
+        if poses is None:
+            return None
         for s in SIDES:
             state = self.gripper_state[s]
             if state is None:
                 rospy.logwarn_throttle(WARN_PERIOD_S, "sim_world: waiting for the %s gripper state", s)
                 return None
-            T = self._true_pose(self.params.gripper_frames[s], t, self.params.truth_timeout)
-            if T is None:
-                return None
+            T = poses[self.params.gripper_frames[s]]
             try:
                 inputs[s] = wd.GripperInput(T, wd.gap_from_position(state.position, self.geometry))
             except ValueError as exc:

@@ -18,7 +18,7 @@ stamp), :func:`truth_message` builds the message.
 from __future__ import annotations
 
 import json
-from typing import Mapping, Optional, Tuple
+from typing import Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 import rospy
@@ -91,6 +91,20 @@ class TruthBuffer:
     def lookup_transform(self, target: str, source: str, stamp, timeout=rospy.Duration(0)):
         """As ``tf2_ros.Buffer.lookup_transform`` (TransformStamped), on the true frames."""
         return self.buffer.lookup_transform(target, source, stamp, timeout)
+
+    def poses(self, frames: Sequence[str], stamp=None, base: str = "base") -> Tuple[Dict[str, np.ndarray], rospy.Time]:
+        """({frame: true T_base_frame (4, 4)}, their one stamp) at ``stamp`` (default: the latest
+        time every one of ``frames`` has). One robot tick for all: a reader that looked each frame
+        up at its own latest could mix ticks far apart, since this buffer's subscriber may feed a
+        backlog of messages between two lookups of a starved reader (at the holding speed 0.3 s
+        between the two grippers' poses are 10 mm of a squeeze that never happened).
+
+        Raises:
+            tf2_ros.LookupException, ConnectivityException, ExtrapolationException: not available.
+        """
+        if stamp is None:
+            stamp = min(self.buffer.lookup_transform(base, f, rospy.Time(0)).header.stamp for f in frames)
+        return {f: matrix_from_transform(self.buffer.lookup_transform(base, f, stamp)) for f in frames}, stamp
 
     def pose(self, frame: str, stamp=None, base: str = "base",
              timeout: Optional[rospy.Duration] = None) -> Tuple[np.ndarray, rospy.Time]:

@@ -29,6 +29,23 @@ def test_truth_message_round_trips_through_the_buffer():
         buf.pose("right_gripper")
 
 
+def test_poses_of_several_frames_are_of_one_tick():
+    buf = tr.TruthBuffer(topic=None)
+    buf.feed(tr.truth_message({"left_gripper": pose(0.5), "right_gripper": pose(-0.5)}, rospy.Time.from_sec(10.0)))
+    # a backlog fed between two lookups: the left gripper's transform of the next ticks is in,
+    # the right's not yet (a message is added one transform at a time)
+    for t, x in ((10.1, 0.6), (10.2, 0.7), (10.3, 0.8)):
+        buf.buffer.set_transform(tr.truth_message({"left_gripper": pose(x)}, rospy.Time.from_sec(t)).transforms[0],
+                                 tr.TRUTH_AUTHORITY)
+    poses, stamp = buf.poses(["left_gripper", "right_gripper"])
+    assert stamp.to_sec() == pytest.approx(10.0)   # the latest tick both have
+    assert poses["left_gripper"][0, 3] == pytest.approx(0.5) and poses["right_gripper"][0, 3] == pytest.approx(-0.5)
+    poses, _ = buf.poses(["left_gripper"], rospy.Time.from_sec(10.25))
+    assert poses["left_gripper"][0, 3] == pytest.approx(0.75)   # at a stamp: interpolated
+    with pytest.raises(tf2_ros.LookupException):
+        buf.poses(["left_gripper", "left_hand_camera"])
+
+
 def test_errors_message_is_the_sample_as_json():
     profile = se.load_profile("baxter")
     sample = se.sample_robot_errors(profile)
