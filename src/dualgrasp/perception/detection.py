@@ -127,7 +127,23 @@ def check_image_matches_camera(image, camera: CameraModel) -> np.ndarray:
     return img
 
 
-def detect_markers(image, camera: CameraModel, detector, sizes, undistort: bool = True) -> DetectionReport:
+def find_markers(image, detector) -> list:
+    """The detector's detections (markers.Detection) in one image, an empty list for none.
+
+    python3-apriltag raises RuntimeError("Unable to create ...") when it found no tag and errno
+    happens to hold a stale EAGAIN (from rospy's sockets in the same thread): that means "no
+    detections"; any other RuntimeError is raised.
+    """
+    try:
+        return detector.detect(image)
+    except RuntimeError as exc:
+        if "Unable to create" not in str(exc):
+            raise
+        return []
+
+
+def detect_markers(image, camera: CameraModel, detector, sizes, undistort: bool = True,
+                   found: Optional[list] = None) -> DetectionReport:
     """Detect markers in one image and estimate each one's pose in the camera optical frame.
 
     Args:
@@ -137,6 +153,9 @@ def detect_markers(image, camera: CameraModel, detector, sizes, undistort: bool 
         sizes: markers.MarkerSizes (ids without a size are dropped with a reason).
         undistort: undistort the corners before PnP (the published pose; paper mode re-does
             its PnP on raw corners in the localizer).
+        found: this image's :func:`find_markers` when it already ran (one image seen through
+            two cameras' intrinsics: the corners do not depend on them); ``detector`` is then
+            not called.
     Raises:
         ValueError: the image is not a uint8 mono8/bgr8 array, is empty, or is not the size of
             ``camera`` (:func:`check_image_matches_camera`).
@@ -145,15 +164,7 @@ def detect_markers(image, camera: CameraModel, detector, sizes, undistort: bool 
     from dualgrasp.perception.pose import estimate_marker_pose
 
     image = check_image_matches_camera(image, camera)
-
-    try:
-        detections = detector.detect(image)
-    except RuntimeError as exc:
-        # python3-apriltag raises this when it found no tag and errno happens to hold a stale
-        # EAGAIN (from rospy's sockets in the same thread): it means "no detections".
-        if "Unable to create" not in str(exc):
-            raise
-        detections = []
+    detections = find_markers(image, detector) if found is None else found
     kept, dropped_dups = resolve_duplicates(detections)
     sized, dropped_sizes = sizes.split(kept)
     dropped = [reason for _, reason in dropped_dups] + [reason for _, reason in dropped_sizes]

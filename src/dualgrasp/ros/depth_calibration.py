@@ -23,7 +23,8 @@ from dualgrasp.msg import MarkerDetectionArray
 from dualgrasp.perception.calibration import (PAPER_ORDER, CalibrationCollector, calibration_configs,
                                               calibration_points, calibration_summary, fit_calibration,
                                               plot_calibration, truth_ray_points, write_calibration)
-from dualgrasp.perception.detection import Frame, detect_markers, marker_setup_from_dict
+from dualgrasp.perception.detection import (Frame, check_image_matches_camera, detect_markers, find_markers,
+                                            marker_setup_from_dict)
 from dualgrasp.perception.hand_eye import camera_calibration_of
 from dualgrasp.perception.markers import make_detector
 from dualgrasp.perception.settings import PerceptionSettings
@@ -99,17 +100,20 @@ def collect_from_bag(path, configs, detector, sizes, image_topic: str = bagio.IM
                 continue
             if info is None or collector.done:
                 continue
-            image, stamp = ros_conv.image_to_numpy(msg), msg.header.stamp.to_sec()
-            frame_id = ros_conv.strip_leading_slash(msg.header.frame_id)
+            stamp, frame_id = msg.header.stamp.to_sec(), ros_conv.strip_leading_slash(msg.header.frame_id)
+            info_camera = ros_conv.camera_model_from_info(info)
+            image = check_image_matches_camera(ros_conv.image_to_numpy(msg), info_camera)
+            found = find_markers(image, detector)   # once: the corners do not depend on the intrinsics
 
             def frame(camera):
-                return Frame(stamp, frame_id, camera, detect_markers(image, camera, detector, sizes).observations)
+                return Frame(stamp, frame_id, camera,
+                             detect_markers(image, camera, detector, sizes, found=found).observations)
             per_mode = {}
             if calibration is not None and "improved" in configs:
                 per_mode["improved"] = frame(calibration.image_model(info.width, info.height, roi=info.roi,
                                                                      binning_x=info.binning_x,
                                                                      binning_y=info.binning_y))
-            collector.add_frame(frame(ros_conv.camera_model_from_info(info)), per_mode)
+            collector.add_frame(frame(info_camera), per_mode)
     if not collector.done:
         n = next(iter(configs.values())).n_frames
         raise ValueError(f"{path}: fewer than n = {n} valid frames (valid frames per mode: {collector.counts()})")
