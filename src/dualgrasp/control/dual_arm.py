@@ -745,7 +745,9 @@ class PhaseExecutor:
         Each arm's onset is measured from where it stood when the motion started (the last sample
         at or before ``start``), not from the plan's first point: a real arm rests up to its
         steady-state error (0.5 deg a joint) off its commanded pose, more than the onset threshold,
-        and would read as moving from the first sample."""
+        and would read as moving from the first sample. The samples' robot stamps are compared with
+        the workstation's ``start``: the preflight holds the two clocks within its ``clock``
+        bound (config/preflight.yaml), a few control steps, far less than an onset takes."""
         thr = self.settings.skew_threshold
         off_l = sync.planned_onset(phase.times, phase.left, thr)
         off_r = sync.planned_onset(phase.times, phase.right, thr)
