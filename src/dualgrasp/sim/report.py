@@ -125,9 +125,8 @@ def results_markdown(records: Sequence[tr.TrialRecord], robust: Sequence[Robustn
         lines += ["## Table 1", "", tr.markdown_table1(t1)]
     if t2:
         lines += ["## Table 2", "", tr.markdown_table2(t2),
-                  "TS: the operator's hand (the photo cut-out) is rendered over the selected object until the "
-                  "robot moves (the world node's operator withdraws it 1 s after, dualgrasp.sim.operator); MP: "
-                  "every object paired from its own two markers, the interference marker in none.", ""]
+                  "TS: the operator's hand (the photo cut-out) is rendered over the selected object; MP: every "
+                  "object paired from its own two markers, the interference marker in none.", ""]
     if records:
         lines += _errors_section(records)
         failed = [r for r in records if not r.rs]
