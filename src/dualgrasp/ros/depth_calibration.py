@@ -93,26 +93,26 @@ def collect_from_bag(path, configs, detector, sizes, image_topic: str = bagio.IM
         for needed in (image_topic, info_topic):
             if needed not in topics:
                 raise ValueError(f"{path} has no topic {needed}")
-        info = None
+        info_camera = calibrated = None   # the latest camera_info's model, and the calibration's for it
         for topic, msg, _ in bag.read_messages(topics=[image_topic, info_topic]):
             if topic == info_topic:
-                info = msg
+                if collector.done:
+                    continue
+                info_camera = ros_conv.camera_model_from_info(msg)
+                if calibration is not None and "improved" in configs:
+                    calibrated = calibration.image_model(msg.width, msg.height, roi=msg.roi,
+                                                         binning_x=msg.binning_x, binning_y=msg.binning_y)
                 continue
-            if info is None or collector.done:
+            if info_camera is None or collector.done:
                 continue
             stamp, frame_id = msg.header.stamp.to_sec(), ros_conv.strip_leading_slash(msg.header.frame_id)
-            info_camera = ros_conv.camera_model_from_info(info)
             image = check_image_matches_camera(ros_conv.image_to_numpy(msg), info_camera)
             found = find_markers(image, detector)   # once: the corners do not depend on the intrinsics
 
             def frame(camera):
                 return Frame(stamp, frame_id, camera,
                              detect_markers(image, camera, detector, sizes, found=found).observations)
-            per_mode = {}
-            if calibration is not None and "improved" in configs:
-                per_mode["improved"] = frame(calibration.image_model(info.width, info.height, roi=info.roi,
-                                                                     binning_x=info.binning_x,
-                                                                     binning_y=info.binning_y))
+            per_mode = {} if calibrated is None else {"improved": frame(calibrated)}
             collector.add_frame(frame(info_camera), per_mode)
     if not collector.done:
         n = next(iter(configs.values())).n_frames
