@@ -46,6 +46,7 @@ catkin_package(CATKIN_DEPENDS
 # file of scripts/ is listed here.
 catkin_install_python(PROGRAMS
   scripts/aux_controller_node
+  scripts/calibrate_arm_alignment
   scripts/calibrate_depth
   scripts/calibrate_hand_camera
   scripts/grasp

@@ -20,6 +20,7 @@
   <arg name="respawn" default="false"/>
   <arg name="wait_for_preflight" default="false"/>
   <arg name="verify" default=""/>
+  <arg name="arm_alignment" default=""/>
 
   <node pkg="dualgrasp" type="aux_controller_node" name="aux_controller" output="screen"
         launch-prefix="nice -n $(arg nice)" respawn="$(arg respawn)">
@@ -36,5 +37,6 @@
     <param if="$(eval sync_mode != '')" name="controller/sync_mode" value="$(arg sync_mode)"/>
     <param if="$(eval ik != '')" name="controller/ik" value="$(arg ik)"/>
     <param if="$(eval verify != '')" name="verify/enabled" value="$(arg verify)" type="bool"/>
+    <param if="$(eval arm_alignment != '')" name="controller/arm_alignment_file" value="$(arg arm_alignment)"/>
   </node>
 </launch>

@@ -17,7 +17,8 @@
                              [0.0, 0.05, 0.0] (config/grasp.yaml plan/place_offset)
        perception, hands, controllers   include those parts (true)
        mode, n_frames, depth_model, camera_calibration   passed to perception.launch
-       sync_mode, ik, verify passed to controllers.launch (verify: the position verification, '' = grasp.yaml's)
+       sync_mode, ik, verify, arm_alignment   passed to controllers.launch (verify: the position verification,
+                             arm_alignment: calibrate_arm_alignment's file; '' = grasp.yaml's)
        gui                   rviz (false) with config/sim.rviz: the robot, the TRUE table and bars
                              (/dualgrasp/sim/visualization) beside the estimated targets, the hand camera's detections
        control_nice          niceness of the mock and the controllers (-5; needs root, else 0)
@@ -54,6 +55,8 @@
   <arg name="sync_mode" default="stamp"/>
   <arg name="ik" default="local"/>
   <arg name="verify" default=""/>
+  <!-- '' = grasp.yaml's controller/arm_alignment_file (calibrate_arm_alignment's output) -->
+  <arg name="arm_alignment" default=""/>
   <arg name="gui" default="false"/>
   <!-- niceness of the mock and the controllers: the robot's joint control and the arms' streaming
        loops go ahead of rendering and perception when the CPU is short (needs root, else 0) -->
@@ -122,6 +125,7 @@
     <arg name="sync_mode" value="$(arg sync_mode)"/>
     <arg name="ik" value="$(arg ik)"/>
     <arg name="verify" value="$(arg verify)"/>
+    <arg name="arm_alignment" value="$(arg arm_alignment)"/>
     <arg name="nice" value="$(arg control_nice)"/>
   </include>
 

@@ -27,7 +27,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Mapping, Optional, Sequence, Union
+from typing import Callable, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -40,7 +40,7 @@ from dualgrasp.transforms import make_transform
 from dualgrasp.validation import check_finite_array, check_non_negative, check_positive
 
 __all__ = ["SETTINGS_FILE", "ViewPoseSettings", "load_view_settings", "ViewPose", "REFERENCE_CAMERA_ROTATION",
-           "view_camera_pose", "generate_view_poses"]
+           "view_camera_pose", "generate_view_poses", "select_spread", "joint_tour"]
 
 #: The shipped file whose ``views`` section holds every default of ViewPoseSettings.
 SETTINGS_FILE = "hand_camera_calibration.yaml"
@@ -144,29 +144,42 @@ def generate_view_poses(model: RobotModel, target, settings: ViewPoseSettings, s
     cands = _candidates(settings)
     tilt, roll = math.radians(settings.max_tilt_deg), math.radians(settings.max_roll_deg)
     scale = np.array([tilt, tilt, roll])
-    # distances between candidates' rotations, normalised by the ranges (each axis counts alike)
-    rot_unit = cands[:, :3]
-    chosen: List[int] = []
-    solved: List[ViewPose] = []
-    dist = np.full(len(cands), np.inf)
-    alive = np.ones(len(cands), bool)
-    i = 0
-    while len(solved) < settings.count:
-        pose = _solve(model, target, cands[i], scale, settings, side, tip,
-                      seed_q if not solved else _nearest_q(solved, chosen, cands, i, scale))
-        alive[i] = False
-        if pose is not None:
-            solved.append(dataclasses.replace(pose, rank=len(solved)))
-            chosen.append(i)
-            dist = np.minimum(dist, np.linalg.norm(rot_unit - rot_unit[i], axis=1))
-        if not alive.any():
-            break
-        i = int(np.argmax(np.where(alive, dist, -1.0)))
+
+    def solve(i, chosen, solved):
+        seed = seed_q if not solved else _nearest_q(solved, chosen, cands, i, scale)
+        return _solve(model, target, cands[i], scale, settings, side, tip, seed)
+
+    solved = select_spread(cands[:, :3], settings.count, solve)
     if len(solved) < settings.count:
         raise KinematicsError(f"only {len(solved)} of {len(cands)} candidate views are reachable within the "
                               f"joint limits; {settings.count} wanted: lower views.count, max_tilt_deg, "
                               "max_roll_deg or move the board")
-    return _tour(solved)
+    return joint_tour(solved)
+
+
+def select_spread(spread_coords: np.ndarray, count: int, solve: Callable) -> list:
+    """Up to ``count`` solved candidates picked by farthest-point sampling of ``spread_coords``
+    (N, d) (candidate 0 first; each next one the candidate farthest from those already chosen).
+
+    ``solve(i, chosen, solved)`` returns candidate i's pose (a dataclass with a ``rank`` field) or
+    None when it is unreachable (it is then skipped); ``chosen`` are the indices and ``solved`` the
+    poses so far (for seeding IK from the nearest). The poses come back with their ``rank`` set."""
+    chosen: List[int] = []
+    solved: list = []
+    dist = np.full(len(spread_coords), np.inf)
+    alive = np.ones(len(spread_coords), bool)
+    i = 0
+    while len(solved) < count:
+        pose = solve(i, chosen, solved)
+        alive[i] = False
+        if pose is not None:
+            solved.append(dataclasses.replace(pose, rank=len(solved)))
+            chosen.append(i)
+            dist = np.minimum(dist, np.linalg.norm(spread_coords - spread_coords[i], axis=1))
+        if not alive.any():
+            break
+        i = int(np.argmax(np.where(alive, dist, -1.0)))
+    return solved
 
 
 def _solve(model, target, c, scale, settings, side, tip, seed) -> Optional[ViewPose]:
@@ -188,13 +201,14 @@ def _nearest_q(solved: Sequence[ViewPose], chosen: Sequence[int], cands: np.ndar
     return solved[int(np.argmin(d))].q
 
 
-def _tour(views: List[ViewPose]) -> List[ViewPose]:
-    """Nearest-neighbour tour in joint space (max |dq| over the joints) from the first view."""
-    left = list(range(1, len(views)))
+def joint_tour(poses: list) -> list:
+    """Nearest-neighbour tour in joint space (max |dq| over the joints of each pose's ``q``) from
+    the first pose: short moves between views."""
+    left = list(range(1, len(poses)))
     order = [0]
     while left:
-        q = views[order[-1]].q
-        k = min(left, key=lambda j: float(np.max(np.abs(views[j].q - q))))
+        q = poses[order[-1]].q
+        k = min(left, key=lambda j: float(np.max(np.abs(poses[j].q - q))))
         order.append(k)
         left.remove(k)
-    return [views[k] for k in order]
+    return [poses[k] for k in order]

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
@@ -50,13 +50,15 @@ _CAMERA = "hand_camera"
 class Capture:
     """One recorded view: the raw ``image`` (uint8), tf's ``T_base_hand`` at its ``stamp`` [s],
     the ``camera`` model of the delivered image (from camera_info) and its ``roi``
-    (x_offset, y_offset, width, height) on the sensor (zeros: the whole sensor)."""
+    (x_offset, y_offset, width, height) on the sensor (zeros: the whole sensor); ``frames``:
+    tf's ``T_base_frame`` at the stamp of further frames the capture was asked for."""
 
     image: np.ndarray
     T_base_hand: np.ndarray
     stamp: float
     camera: CameraModel
     roi: tuple = (0, 0, 0, 0)
+    frames: Dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def nominal_camera_in_hand(model: RobotModel, side: str = "left") -> np.ndarray:
@@ -100,7 +102,10 @@ class CaptureSession:
         self.move_to, self.capture, self.settle_s = move_to, capture, float(settle_s)
         self.clock, self.sleep, self.log = clock, sleep, log
 
-    def record(self, views: Sequence[ViewPose]) -> List[Capture]:
+    def record(self, views: Sequence, describe: Optional[Callable[[object], str]] = None) -> List[Capture]:
+        """One capture per view (``views``: poses with joint angles ``q``) reached and seen;
+        ``describe(view)`` words the log line (default: a ViewPose's tilt and roll)."""
+        describe = describe or _describe_view
         out = []
         for i, v in enumerate(views):
             self.move_to(v.q)
@@ -110,9 +115,12 @@ class CaptureSession:
             except (WaitTimeout, ValueError) as exc:
                 self.log("view %d skipped: %s", i, exc)
                 continue
-            self.log("view %d of %d: tilt %.0f %.0f deg, roll %.0f deg", i + 1, len(views), v.tilt_deg[0],
-                     v.tilt_deg[1], v.roll_deg)
+            self.log("view %d of %d: %s", i + 1, len(views), describe(v))
         return out
+
+
+def _describe_view(v: ViewPose) -> str:
+    return f"tilt {v.tilt_deg[0]:.0f} {v.tilt_deg[1]:.0f} deg, roll {v.roll_deg:.0f} deg"
 
 
 def sensor_camera(camera: CameraModel, roi: tuple, sensor_size: tuple) -> CameraModel:
@@ -156,7 +164,8 @@ class LiveCapture:
     delivers frames in simulated seconds however slowly the machine runs them (a wall backstop
     remains)."""
 
-    def __init__(self, image_topic: str, info_topic: str, base_frame: str, hand_frame: str, timeout_s: float = 5.0):
+    def __init__(self, image_topic: str, info_topic: str, base_frame: str, hand_frame: str, timeout_s: float = 5.0,
+                 extra_frames: Sequence[str] = ()):
         import message_filters
         import rospy
         import tf2_ros
@@ -164,6 +173,7 @@ class LiveCapture:
 
         self._rospy, self._tf2 = rospy, tf2_ros
         self.base_frame, self.hand_frame, self.timeout_s = base_frame, hand_frame, float(timeout_s)
+        self.extra_frames = tuple(extra_frames)
         self.buffer = tf2_ros.Buffer(cache_time=rospy.Duration(30.0))
         self._listener = tf2_ros.TransformListener(self.buffer)
         self._lock = threading.Lock()
@@ -195,8 +205,10 @@ class LiveCapture:
         from dualgrasp.ros import conversions as ros_conv
         from dualgrasp.waiting import wait_for
 
+        frames = (self.hand_frame,) + self.extra_frames
+
         def has_tf(stamp):
-            return self.buffer.can_transform(self.base_frame, self.hand_frame, stamp)
+            return all(self.buffer.can_transform(self.base_frame, f, stamp) for f in frames)
 
         def fresh():
             with self._lock:
@@ -204,16 +216,20 @@ class LiveCapture:
             return usable_image(latest, after_s, has_tf)
 
         image_msg, info = wait_for(fresh, self.timeout_s, clock=clock_s, sleep=sleep_s, description=(
-            f"a hand camera image stamped after the arm settled, with tf's {self.hand_frame} at its stamp"))
+            f"a hand camera image stamped after the arm settled, with tf's {', '.join(frames)} at its stamp"))
         stamp = image_msg.header.stamp
-        try:
-            tf = self.buffer.lookup_transform(self.base_frame, self.hand_frame, stamp,
-                                              self._rospy.Duration(self.timeout_s))
-        except (self._tf2.LookupException, self._tf2.ConnectivityException, self._tf2.ExtrapolationException) as exc:
-            raise ValueError(f"no tf {self.base_frame} -> {self.hand_frame} at the image stamp: {exc}") from None
+        poses = {}
+        for frame in frames:
+            try:
+                tf = self.buffer.lookup_transform(self.base_frame, frame, stamp, self._rospy.Duration(self.timeout_s))
+            except (self._tf2.LookupException, self._tf2.ConnectivityException,
+                    self._tf2.ExtrapolationException) as exc:
+                raise ValueError(f"no tf {self.base_frame} -> {frame} at the image stamp: {exc}") from None
+            poses[frame] = matrix_from_transform(tf.transform)
         roi = (info.roi.x_offset, info.roi.y_offset, info.roi.width, info.roi.height)
-        return Capture(ros_conv.image_to_numpy(image_msg), matrix_from_transform(tf.transform), stamp.to_sec(),
-                       ros_conv.camera_model_from_info(info), roi)
+        T_base_hand = poses.pop(self.hand_frame)
+        return Capture(ros_conv.image_to_numpy(image_msg), T_base_hand, stamp.to_sec(),
+                       ros_conv.camera_model_from_info(info), roi, poses)
 
 
 def usable_image(latest, after_s: float, has_tf: Callable[[object], bool]):

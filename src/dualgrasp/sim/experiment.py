@@ -80,6 +80,8 @@ def build_parser(doc: str) -> argparse.ArgumentParser:
                    help="position verification before the descent (improved mode only; grasp.yaml verify)")
     p.add_argument("--camera-calibration", type=Path, metavar="FILE",
                    help="camera calibration file for marker_detector (calibrate_hand_camera's; improved mode only)")
+    p.add_argument("--arm-alignment", type=Path, metavar="FILE",
+                   help="arm alignment file for main_controller (calibrate_arm_alignment's; improved mode only)")
     return p
 
 
@@ -89,15 +91,16 @@ def parse_options(argv: Sequence[str], doc: str) -> argparse.Namespace:
     p = build_parser(doc)
     args = p.parse_args(list(argv))
     args.work_dir = args.work_dir.resolve()
-    for name in ("depth_model", "demo", "out", "camera_calibration"):
+    for name in ("depth_model", "demo", "out", "camera_calibration", "arm_alignment"):
         if getattr(args, name) is not None:
             setattr(args, name, getattr(args, name).resolve())
     if args.errors and ("/" in args.errors or args.errors.endswith((".yaml", ".yml"))):
         args.errors = str(Path(args.errors).expanduser().resolve())  # a file: the nodes run in ROS_HOME
     if not 1 <= args.trials <= 10:
         p.error("--trials must be 1..10")
-    if args.mode == "paper" and (args.verify or args.camera_calibration is not None):
-        p.error("--verify and --camera-calibration are options of the improved mode (the paper mode stays the paper's)")
+    if args.mode == "paper" and (args.verify or args.camera_calibration is not None or args.arm_alignment is not None):
+        p.error("--verify, --camera-calibration and --arm-alignment are options of the improved mode (the paper "
+                "mode stays the paper's)")
     if args.table2_trials is not None and not 1 <= args.table2_trials <= 10:
         p.error("--table2-trials must be 1..10")
     if args.fault_seeds < 1:
@@ -206,8 +209,8 @@ def workcell_args(options, depth_model, ik: str = "local", hands: Optional[bool]
     """sim.launch args of the trials' workcell: the hand detector when Table 2 is asked (or
     ``hands``), the options' camera rate, supersampling, mode and sync mode, ``depth_model``
     and ``ik`` (local | service), the error profile and its seed when given, simulated time
-    (unless --wall-clock) and its rate cap when given; ``verify`` and ``camera_calibration`` only
-    when asked for."""
+    (unless --wall-clock) and its rate cap when given; ``verify``, ``camera_calibration`` and
+    ``arm_alignment`` only when asked for."""
     if hands is None:
         hands = options.table in ("2", "all")
     args = {"hands": "true" if hands else "false", "camera_rate": options.camera_rate,
@@ -224,6 +227,8 @@ def workcell_args(options, depth_model, ik: str = "local", hands: Optional[bool]
         args["verify"] = "true"
     if getattr(options, "camera_calibration", None) is not None:
         args["camera_calibration"] = options.camera_calibration
+    if getattr(options, "arm_alignment", None) is not None:
+        args["arm_alignment"] = options.arm_alignment
     return args
 
 
@@ -280,6 +285,8 @@ def ik_trial_command(script: str, options, depth_model: Path, out_json: Path) ->
         cmd.append("--verify")
     if getattr(options, "camera_calibration", None):
         cmd += ["--camera-calibration", str(options.camera_calibration)]
+    if getattr(options, "arm_alignment", None):
+        cmd += ["--arm-alignment", str(options.arm_alignment)]
     return cmd
 
 

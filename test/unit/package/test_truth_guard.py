@@ -45,7 +45,9 @@ PIPELINE = ["perception", "control", "robot", "ros.main_controller", "ros.aux_co
             "script:grasp", "script:preflight", "script:localize_bag", "script:calibrate_depth",
             # the hand camera calibration runs on the real robot: it sees tf and images only (its rostest's
             # judge, test/rostest/hand_camera_calibration_check.py, reads the truth; tests are not guarded)
-            "ros.hand_camera_calibration", "script:calibrate_hand_camera"]
+            "ros.hand_camera_calibration", "script:calibrate_hand_camera",
+            # so does the arm alignment (its rostest's judge, test/rostest/arm_alignment_check.py, reads the truth)
+            "ros.arm_alignment_calibration", "script:calibrate_arm_alignment"]
 
 
 def _units():
