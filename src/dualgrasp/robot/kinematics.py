@@ -21,6 +21,12 @@ Tool offsets: ``RobotModel.from_xml(robot_xml, tool_offsets={"left": 0.1327})`` 
 ``model.with_tool_offsets(...)``) moves ``<side>_gripper`` that far along the hand's z, so a
 real robot's URDF without a gripper fragment (``<side>_gripper`` 0.025 m past the hand) plans
 with the fingertips as tip; :mod:`dualgrasp.robot.tool_frame` checks the result.
+
+Mount corrections: ``model.with_mount_correction({"right": Z})`` moves the
+``<side>_torso_arm_mount`` origin so that every frame of that arm is ``Z @`` its URDF pose in
+``base`` (Z = T_seen_urdf, an arm alignment: the arm as the left hand camera sees it); FK, the
+Jacobian and IK of that arm then refer to the corrected arm (``fk' = Z @ fk``,
+``ik'(T) = ik(inv(Z) @ T)``). Tool offsets and mount corrections compose in either order.
 """
 from __future__ import annotations
 
@@ -37,7 +43,7 @@ from scipy.spatial.transform import Rotation
 
 from dualgrasp.errors import KinematicsError
 from dualgrasp.resources import package_file
-from dualgrasp.robot.spec import ARM_JOINT_SUFFIXES, SIDES
+from dualgrasp.robot.spec import ARM_JOINT_SUFFIXES, SIDES, arm_mount_joint
 from dualgrasp.transforms import invert_transform
 from dualgrasp.validation import check_finite_array, check_finite_scalar, check_positive, check_transform
 
@@ -274,7 +280,8 @@ class RobotModel:
     """
 
     def __init__(self, joints: Sequence[JointSpec], links: Sequence[str], name: str = "robot",
-                 tool_offsets: Optional[Mapping[str, float]] = None):
+                 tool_offsets: Optional[Mapping[str, float]] = None,
+                 mount_corrections: Optional[Mapping[str, np.ndarray]] = None):
         self.name = name
         self._urdf_joints = list(joints)
         self._joints: Dict[str, JointSpec] = {}
@@ -301,6 +308,7 @@ class RobotModel:
             raise ValueError(f"URDF: expected one root link, found {roots}")
         self.root = roots[0]
         self._tool_offsets = self._shift_tool_frames(tool_offsets or {})
+        self._mount_corrections = self._correct_mounts(mount_corrections or {})
         self._segments = {name: _kdl_segment(j) for name, j in self._joints.items()}
         self._chains: Dict[Tuple[str, str], _ChainSolvers] = {}
         self._reach_cache: Dict[Tuple[str, str], Tuple[np.ndarray, float, np.ndarray]] = {}
@@ -334,6 +342,41 @@ class RobotModel:
             self._parent_joint[endpoint.child] = moved
         return offsets
 
+    def _correct_mounts(self, corrections: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+        """Move each ``<side>_torso_arm_mount`` origin so that the arm's frames are
+        ``corrections[side] @`` their URDF poses in base; returns the corrections per side.
+
+        With ``T_base_parent`` the (fixed) pose of the mount joint's parent link in base, the new
+        origin is ``inv(T_base_parent) @ Z @ T_base_parent @ origin``: then
+        ``T_base_mount' = T_base_parent @ origin' = Z @ T_base_mount``, and every frame below
+        the mount follows."""
+        if not isinstance(corrections, Mapping):
+            raise ValueError(f"mount corrections must be a mapping side -> (4, 4), got {type(corrections).__name__}")
+        out = {}
+        for side, Z in corrections.items():
+            self._check_side(side)
+            Z = check_transform(Z, f"mount_corrections[{side!r}]").copy()
+            Z[:3, :3] = Rotation.from_matrix(Z[:3, :3]).as_matrix()  # exactly orthonormal for KDL
+            out[side] = Z
+            if np.array_equal(Z, np.eye(4)):
+                continue
+            name = arm_mount_joint(side)
+            if name not in self._joints:
+                raise ValueError(f"mount correction for {side}: the URDF has no joint {name!r}")
+            mount = self._joints[name]
+            path = self._path_joints(self.base_frame, mount.parent)
+            if any(not j.is_fixed for j in path):
+                raise ValueError(f"mount correction for {side}: {self.base_frame} -> {mount.parent} moves joints "
+                                 f"{[j.name for j in path if not j.is_fixed]}")
+            T_base_parent = np.eye(4)
+            for j in path:
+                T_base_parent = T_base_parent @ j.origin
+            origin = invert_transform(T_base_parent) @ Z @ T_base_parent @ mount.origin
+            moved = replace(mount, origin=origin)
+            self._joints[name] = moved
+            self._parent_joint[mount.child] = moved
+        return out
+
     # --------------------------------------------------------------- construction
     @classmethod
     def from_xml(cls, xml: str, tool_offsets: Optional[Mapping[str, float]] = None) -> "RobotModel":
@@ -362,7 +405,8 @@ class RobotModel:
 
     def with_tool_offsets(self, tool_offsets: Mapping[str, float]) -> "RobotModel":
         """A model of the same URDF whose ``<side>_gripper`` frames sit ``tool_offsets[side]`` m
-        further along ``<side>_hand``'s z (offsets replace, not add to, this model's).
+        further along ``<side>_hand``'s z (offsets replace, not add to, this model's; its mount
+        corrections, :meth:`with_mount_correction`, are kept).
 
         So a planner can use a real robot's ``/robot_description`` (calibrated arm mounts, but
         ``<side>_gripper`` only 0.025 m past the hand when no gripper fragment was sent) with the
@@ -374,7 +418,32 @@ class RobotModel:
         Raises:
             ValueError: bad side, non-finite offset, no ``<side>_gripper`` fixed to the hand.
         """
-        return RobotModel(self._urdf_joints, self._links, name=self.name, tool_offsets=tool_offsets)
+        return RobotModel(self._urdf_joints, self._links, name=self.name, tool_offsets=tool_offsets,
+                          mount_corrections=self._mount_corrections)
+
+    def with_mount_correction(self, corrections: Mapping[str, np.ndarray]) -> "RobotModel":
+        """A model of the same URDF whose arms are moved rigidly in ``base``: every frame of arm
+        ``side`` (``<side>_arm_mount``, its links, hand, gripper, hand camera, fingers) is
+        ``corrections[side] @`` its URDF pose (``corrections[side]`` = Z = ``T_seen_urdf``
+        (4, 4), e.g. an arm alignment: the arm's poses as the left hand camera sees them).
+
+        Done by moving the origin of ``<side>_torso_arm_mount`` (whatever its parent link), so
+        FK, Jacobian, IK, frame_transform and all_transforms agree: ``fk'(q) = Z @ fk(q)`` and
+        ``ik'(T) = ik(inv(Z) @ T)``. Frame names, joint limits and this model's tool offsets are
+        kept (the two compose in either order); ``corrections`` replace, not add to, this
+        model's (a side left out is uncorrected; the identity leaves the URDF as it is).
+
+        Raises:
+            ValueError: bad side, a correction that is not a rigid (4, 4) transform, no
+                ``<side>_torso_arm_mount``, or one whose parent moves relative to base.
+        """
+        return RobotModel(self._urdf_joints, self._links, name=self.name, tool_offsets=self._tool_offsets,
+                          mount_corrections=corrections)
+
+    def mount_correction(self, side: str) -> np.ndarray:
+        """Z (4, 4) of :meth:`with_mount_correction` for ``side`` (a copy; the identity: none)."""
+        Z = self._mount_corrections.get(self._check_side(side))
+        return np.eye(4) if Z is None else Z.copy()
 
     def tool_offset(self, side: str) -> float:
         """How far this model moved ``<side>_gripper`` along the hand's z from the URDF [m] (0: not)."""
@@ -385,7 +454,9 @@ class RobotModel:
         URDF's own ``<side>_gripper`` (the robot's: tf, endpoint_state, the IK service). The
         identity without a tool offset; with offset d it is the hand's z shift by d expressed in
         the URDF gripper frame. A pose of the tip ``T_base_tip`` is the robot's gripper at
-        ``T_base_tip @ inv(tool_transform(side))``.
+        ``T_base_tip @ inv(tool_transform(side))``; with a mount correction Z (which this
+        transform, a hand-local one, does not include) the robot's gripper as its own URDF has it
+        is at ``inv(Z) @ T_base_tip @ inv(tool_transform(side))``.
 
         Raises:
             ValueError: bad side; the URDF has no ``<side>_gripper`` fixed to ``<side>_hand``.

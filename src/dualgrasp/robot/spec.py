@@ -57,6 +57,7 @@ __all__ = [
     "hand_frame",
     "gripper_frame",
     "gripper_base_joint",
+    "arm_mount_joint",
     "CAMERAS",
     "CAMERA_LIST_SERVICE",
     "CAMERA_OPEN_SERVICE",
@@ -209,6 +210,12 @@ def gripper_frame(side: str) -> str:
 def gripper_base_joint(side: str) -> str:
     """``<side>_gripper_base``: the root joint of a gripper URDF fragment (parent ``<side>_hand``)."""
     return f"{check_side(side)}_gripper_base"
+
+
+def arm_mount_joint(side: str) -> str:
+    """``<side>_torso_arm_mount``: the fixed joint that places the arm on the torso (its origin is
+    what a robot's own URDF calibrates per arm)."""
+    return f"{check_side(side)}_torso_arm_mount"
 
 
 def limb_namespace(side: str) -> str:

@@ -368,3 +368,162 @@ def test_urdf_with_world_root_still_answers_in_base(model):
     assert res.success
     jp = dict(zip(model.arm_joint_names("left"), NEUTRAL_Q))
     np.testing.assert_allclose(m2.frame_transform(jp, "left_gripper"), T, atol=1e-9)
+
+
+# ------------------------------------------------------------------ mount corrections (arm alignment)
+
+def _rigid(xyz, rotvec):
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+    T[:3, 3] = xyz
+    return T
+
+
+# Larger than a real arm alignment (a few mm, a few tenths of a degree) so that a wrong
+# composition order or frame cannot hide below the tolerances.
+Z_RIGHT = _rigid([0.012, -0.007, 0.019], [0.02, -0.035, 0.05])
+Z_LEFT = _rigid([-0.004, 0.009, -0.003], [-0.01, 0.015, 0.03])
+
+
+def _arm_frames(m, side):
+    """Every frame below ``<side>_arm_mount`` (links, hand, gripper, camera, fingers) and the mount."""
+    frames, todo = [], [f"{side}_arm_mount"]
+    while todo:
+        link = todo.pop()
+        frames.append(link)
+        todo += [j.child for j in m.joints if j.parent == link]
+    return frames
+
+
+def _all_joint_values(m, rng):
+    return {name: rng.uniform(-0.8, 0.8) for name in m.movable_joint_names()}
+
+
+def _tilted_torso_model():
+    """The package URDF with base -> torso moved and turned, so the mount joint's parent is not
+    at the identity in base (Baxter's own torso is)."""
+    from dualgrasp.robot.kinematics import DEFAULT_URDF_PATH
+    xml = DEFAULT_URDF_PATH.read_text()
+    torso = ('<joint name="torso_t0" type="fixed">\n    <parent link="base"/>\n    <child link="torso"/>\n'
+             '    <origin xyz="0 0 0" rpy="0 0 0"/>')
+    assert xml.count(torso) == 1
+    return RobotModel.from_xml(xml.replace(torso, torso.replace('xyz="0 0 0" rpy="0 0 0"',
+                                                                'xyz="0.05 -0.03 0.2" rpy="0.1 -0.2 0.4"')))
+
+
+@pytest.mark.parametrize("nominal_name", ["baxter", "tilted_torso"])
+def test_mount_correction_moves_every_frame_of_that_arm_only(model, nominal_name):
+    nominal = model if nominal_name == "baxter" else _tilted_torso_model()
+    corrected = nominal.with_mount_correction({"right": Z_RIGHT})
+    right_frames = set(_arm_frames(nominal, "right"))
+    assert {"right_arm_mount", "right_hand", "right_gripper", "right_hand_camera", "r_gripper_l_finger"} <= right_frames
+    rng = np.random.default_rng(16)
+    for _ in range(3):
+        jp = _all_joint_values(nominal, rng)
+        for frame in nominal.frames:
+            T0 = nominal.frame_transform(jp, frame)
+            expected = Z_RIGHT @ T0 if frame in right_frames else T0
+            np.testing.assert_allclose(corrected.frame_transform(jp, frame), expected, atol=1e-9, err_msg=frame)
+        q = np.array([jp[n] for n in nominal.arm_joint_names("right")])
+        for tip in ("gripper", "hand", "hand_camera", "wrist", "upper_shoulder"):
+            np.testing.assert_allclose(corrected.fk("right", q, tip), Z_RIGHT @ nominal.fk("right", q, tip), atol=1e-9)
+            np.testing.assert_allclose(corrected.fk("left", q, tip), nominal.fk("left", q, tip), atol=1e-12)
+    assert corrected.frames == nominal.frames
+    for side in ("left", "right"):
+        for a, b in zip(corrected.joint_limits(side), nominal.joint_limits(side)):
+            np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(corrected.mount_correction("right"), Z_RIGHT)
+    np.testing.assert_array_equal(corrected.mount_correction("left"), np.eye(4))
+
+
+def test_mount_correction_rotates_the_jacobian(model):
+    corrected = model.with_mount_correction({"right": Z_RIGHT})
+    R = np.kron(np.eye(2), Z_RIGHT[:3, :3])  # linear and angular rows both turn with Z
+    q = NEUTRAL_Q + 0.3
+    np.testing.assert_allclose(corrected.jacobian("right", q), R @ model.jacobian("right", q), atol=1e-9)
+
+
+def test_mount_correction_and_tool_offsets_compose_in_either_order(model):
+    offsets = {"left": 0.03, "right": -0.02}
+    corrections = {"left": Z_LEFT, "right": Z_RIGHT}
+    a = model.with_tool_offsets(offsets).with_mount_correction(corrections)
+    b = model.with_mount_correction(corrections).with_tool_offsets(offsets)
+    c = RobotModel(model.joints, model.frames, tool_offsets=offsets, mount_corrections=corrections)
+    tooled = model.with_tool_offsets(offsets)
+    rng = np.random.default_rng(17)
+    for side, Z in corrections.items():
+        q = _random_q(model, side, rng)
+        expected = Z @ tooled.fk(side, q)
+        for m in (a, b, c):
+            np.testing.assert_allclose(m.fk(side, q), expected, atol=1e-9)
+            assert m.tool_offset(side) == offsets[side]
+            np.testing.assert_array_equal(m.tool_transform(side), tooled.tool_transform(side))
+            np.testing.assert_array_equal(m.mount_correction(side), Z)
+
+
+def test_mount_corrections_replace_this_models(model):
+    once = model.with_mount_correction({"right": Z_RIGHT})
+    twice = once.with_mount_correction({"right": Z_RIGHT})
+    np.testing.assert_allclose(twice.fk("right", NEUTRAL_Q), Z_RIGHT @ model.fk("right", NEUTRAL_Q), atol=1e-9)
+    undone = once.with_mount_correction({})
+    np.testing.assert_allclose(undone.fk("right", NEUTRAL_Q), model.fk("right", NEUTRAL_Q), atol=1e-12)
+
+
+def test_identity_mount_correction_is_the_same_model(model):
+    same = model.with_mount_correction({"left": np.eye(4), "right": np.eye(4)})
+    for a, b in zip(same.joints, model.joints):
+        assert a.name == b.name
+        np.testing.assert_array_equal(a.origin, b.origin)
+    q = NEUTRAL_Q + 0.2
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(same.fk(side, q), model.fk(side, q))
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_ik_on_the_corrected_model_is_the_nominal_ik_of_the_uncorrected_target(model, side):
+    Z = Z_RIGHT if side == "right" else Z_LEFT
+    corrected = model.with_mount_correction({side: Z})
+    rng = np.random.default_rng(18 if side == "left" else 19)
+    compared = 0
+    for _ in range(15):
+        T = model.fk(side, _random_q(model, side, rng))
+        nominal = model.ik(side, T, NEUTRAL_Q)
+        moved = corrected.ik(side, Z @ T, NEUTRAL_Q)
+        assert moved.success == nominal.success
+        if not nominal.success:
+            continue
+        compared += 1
+        # IK'(Z @ T) == IK(T): the same problem, only expressed in another base.
+        np.testing.assert_allclose(moved.q, nominal.q, atol=1e-6)
+        pos, rot = pose_errors(Z @ T, corrected.fk(side, moved.q))
+        assert pos <= 1e-4 and rot <= 1e-3
+    assert compared >= 13
+
+
+def test_mount_correction_refuses_bad_input(model):
+    sheared = np.eye(4)
+    sheared[0, 1] = 0.1
+    scaled = np.diag([1.01, 1.0, 1.0, 1.0])
+    mirrored = np.diag([-1.0, 1.0, 1.0, 1.0])
+    projective = np.eye(4)
+    projective[3, 0] = 0.1
+    nan = np.eye(4)
+    nan[0, 3] = np.nan
+    for bad in (sheared, scaled, mirrored, projective, nan, np.eye(3), "I"):
+        with pytest.raises(ValueError):
+            model.with_mount_correction({"right": bad})
+    with pytest.raises(ValueError, match="side"):
+        model.with_mount_correction({"middle": np.eye(4)})
+    with pytest.raises(ValueError, match="mapping"):
+        model.with_mount_correction([("right", np.eye(4))])
+    with pytest.raises(ValueError, match="side"):
+        model.mount_correction("up")
+
+
+def test_mount_correction_needs_the_mount_joint():
+    xml = ("<robot name='x'><link name='base'/><link name='right_arm'/>"
+           "<joint name='j' type='fixed'><parent link='base'/><child link='right_arm'/></joint></robot>")
+    m = RobotModel.from_xml(xml)
+    with pytest.raises(ValueError, match="right_torso_arm_mount"):
+        m.with_mount_correction({"right": Z_RIGHT})
+    m.with_mount_correction({"right": np.eye(4)})  # nothing to move
