@@ -3,10 +3,12 @@
 A real Baxter boots disabled, its grippers uncalibrated, and its ``/robot_description`` may put
 ``<side>_gripper`` 0.025 m past the hand (no gripper fragment sent). A controller therefore:
 
-1. plans on the robot's own URDF with the configured tool offsets
-   (:func:`planning_model`) and refuses to start when the planner's tip is not at the
-   fingertips, on that URDF and on tf (:func:`require_tool_frames_on_tf`; both raise
-   :class:`~dualgrasp.errors.ToolFrameMismatch`, whose message names both fixes);
+1. plans on the robot's own URDF with the configured tool offsets and, when an arm alignment
+   is configured, its arms' mount corrections (:func:`planning_model`), and refuses to start
+   when the planner's tip is not at the fingertips, on that URDF and on tf
+   (:func:`require_tool_frames_on_tf`; both raise :class:`~dualgrasp.errors.ToolFrameMismatch`,
+   whose message names both fixes; a mount correction moves a whole arm, hand and gripper
+   alike, so it changes neither check);
 2. waits for the robot to be enabled, saying so periodically instead of dying
    (:meth:`RobotBringup.wait_until_enabled`: "waiting for the robot to be enabled: run preflight
    --enable");
@@ -22,6 +24,7 @@ import time
 from typing import Callable, List, Mapping, Optional, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dualgrasp.errors import NotEnabled, Shutdown, ToolFrameMismatch, WaitTimeout
 from dualgrasp.robot.end_effector import GripperConfig, GripperParameters
@@ -31,8 +34,8 @@ from dualgrasp.robot.state import Readiness, RobotStatus
 from dualgrasp.robot.tool_frame import ToolFrameCheck, check_tool_frame, require_tool_frames, shift_along_hand_z
 from dualgrasp.validation import check_positive
 
-__all__ = ["planning_model", "require_tool_frames_on_model", "require_tool_frames_on_tf", "RobotBringup",
-           "WAITING_FOR_ENABLE", "WAITING_FOR_PREFLIGHT"]
+__all__ = ["planning_model", "describe_mount_corrections", "require_tool_frames_on_model",
+           "require_tool_frames_on_tf", "RobotBringup", "WAITING_FOR_ENABLE", "WAITING_FOR_PREFLIGHT"]
 
 #: The periodic message of a controller waiting for the robot (followed by the robot's state).
 WAITING_FOR_ENABLE = "waiting for the robot to be enabled: run preflight --enable"
@@ -40,18 +43,37 @@ WAITING_FOR_ENABLE = "waiting for the robot to be enabled: run preflight --enabl
 WAITING_FOR_PREFLIGHT = "waiting for the preflight to pass before touching the robot"
 
 
-def planning_model(robot_description: Optional[str], gripper: GripperConfig) -> RobotModel:
+def planning_model(robot_description: Optional[str], gripper: GripperConfig,
+                   mount_corrections: Optional[Mapping[str, np.ndarray]] = None) -> RobotModel:
     """The model a controller plans with: the robot's URDF (``robot_description``; the package's
     urdf/baxter.urdf when it is empty) with ``<side>_gripper`` moved ``tool.tool_offset[side]``
-    along each hand's z.
+    along each hand's z and then, for each side of ``mount_corrections`` ({side: Z (4, 4)}, an
+    arm alignment: Z = T_seen_urdf), that arm moved to ``Z @`` its URDF pose in base
+    (:meth:`~dualgrasp.robot.kinematics.RobotModel.with_mount_correction`).
 
     Raises:
-        ValueError: not a URDF, or an offset for a side without ``<side>_gripper``.
+        ValueError: not a URDF, an offset for a side without ``<side>_gripper``, or a bad
+            correction (unknown side, not rigid).
     """
     offsets = dict(gripper.tool.tool_offset)
     if robot_description:
-        return RobotModel.from_xml(robot_description, tool_offsets=offsets)
-    return load_urdf(tool_offsets=offsets)
+        model = RobotModel.from_xml(robot_description, tool_offsets=offsets)
+    else:
+        model = load_urdf(tool_offsets=offsets)
+    return model.with_mount_correction(mount_corrections) if mount_corrections else model
+
+
+def describe_mount_corrections(corrections: Mapping[str, np.ndarray]) -> str:
+    """One line per log: each side's correction as its translation [mm] (norm and xyz) and
+    rotation angle [deg], e.g. ``right 4.1 mm (1.0, -2.3, 3.2), 0.21 deg``; ``none`` if empty."""
+    parts = []
+    for side, Z in sorted(dict(corrections).items()):
+        Z = np.asarray(Z, float)
+        t_mm = 1e3 * Z[:3, 3]
+        angle = np.degrees(Rotation.from_matrix(Z[:3, :3]).magnitude())
+        parts.append(f"{side} {np.linalg.norm(t_mm):.1f} mm ({', '.join(f'{v:.1f}' for v in t_mm)}), "
+                     f"{angle:.2f} deg")
+    return "; ".join(parts) if parts else "none"
 
 
 def require_tool_frames_on_tf(lookup: Callable[[str, str], np.ndarray], gripper: GripperConfig,

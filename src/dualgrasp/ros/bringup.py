@@ -1,8 +1,9 @@
 """The controllers' start on a Baxter, bound to ROS (see :mod:`dualgrasp.robot.bringup`).
 
 - :class:`TfLookup`: ``T_target_source`` (4, 4) from tf (latest), WaitTimeout when missing.
-- :class:`PlanningModels`: the robot's ``robot_description`` with the configured tool offsets,
-  checked once on the URDF and on tf (:meth:`PlanningModels.check`, raises ToolFrameMismatch);
+- :class:`PlanningModels`: the robot's ``robot_description`` with the configured tool offsets
+  (and the arm alignment's mount corrections, when given), checked once on the URDF and on tf
+  (:meth:`PlanningModels.check`, raises ToolFrameMismatch);
   :meth:`PlanningModels.new` gives each thread its own model (KDL solvers are not shared).
 - :func:`robot_bringup`: a :class:`~dualgrasp.robot.bringup.RobotBringup` on robot/state
   (a :class:`~dualgrasp.robot.client.RobotEnable`) and rospy's shutdown.
@@ -11,14 +12,16 @@
 """
 from __future__ import annotations
 
+from typing import Mapping, Optional
+
 import numpy as np
 import rospy
 import tf2_ros
 from std_msgs.msg import Bool
 
 from dualgrasp.errors import ConfigError, WaitTimeout
-from dualgrasp.robot.bringup import (RobotBringup, planning_model, require_tool_frames_on_model,
-                                     require_tool_frames_on_tf)
+from dualgrasp.robot.bringup import (RobotBringup, describe_mount_corrections, planning_model,
+                                     require_tool_frames_on_model, require_tool_frames_on_tf)
 from dualgrasp.robot.end_effector import GripperConfig
 from dualgrasp.robot.kinematics import RobotModel
 from dualgrasp.robot.messages import matrix_from_transform, strip_leading_slash
@@ -47,18 +50,29 @@ class TfLookup:
 
 class PlanningModels:
     """The planner's robot model: ``robot_description`` (the package URDF when unset, with a
-    warning) with ``gripper.tool.tool_offset`` per side."""
+    warning) with ``gripper.tool.tool_offset`` per side and ``mount_corrections`` ({side: Z
+    (4, 4)}, an arm alignment: that arm planned at ``Z @`` its URDF pose; None or empty: the URDF
+    as it is).
 
-    def __init__(self, gripper: GripperConfig, log):
+    Raises:
+        ValueError: a bad correction (unknown side, not rigid), at construction.
+    """
+
+    def __init__(self, gripper: GripperConfig, log, mount_corrections: Optional[Mapping[str, np.ndarray]] = None):
         self.gripper = gripper
         self.log = log
+        self.mount_corrections = dict(mount_corrections or {})
         self.xml = rospy.get_param(ROBOT_DESCRIPTION_PARAM, "")
         self.source = f"/{ROBOT_DESCRIPTION_PARAM}" if self.xml else "urdf/baxter.urdf"
         if not self.xml:
             log.warning("no %s parameter: planning on the package's urdf/baxter.urdf", ROBOT_DESCRIPTION_PARAM)
+        if self.mount_corrections:
+            self.new()  # a bad correction is refused here, before anything moves
+            log.info("arm alignment: planning with mount corrections %s",
+                     describe_mount_corrections(self.mount_corrections))
 
     def new(self) -> RobotModel:
-        return planning_model(self.xml, self.gripper)
+        return planning_model(self.xml, self.gripper, self.mount_corrections)
 
     def check(self, tf_timeout: float) -> None:
         """Refuse to plan with a tip that is not at the fingertips (on the URDF, then on tf).

@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from dualgrasp.errors import NotEnabled, Shutdown, ToolFrameMismatch
-from dualgrasp.robot.bringup import (WAITING_FOR_ENABLE, WAITING_FOR_PREFLIGHT, RobotBringup, planning_model,
+from dualgrasp.robot.bringup import (WAITING_FOR_ENABLE, WAITING_FOR_PREFLIGHT, RobotBringup,
+                                     describe_mount_corrections, planning_model,
                                      require_tool_frames_on_model, require_tool_frames_on_tf)
 from dualgrasp.robot.end_effector import load_gripper_config
 from dualgrasp.robot.kinematics import DEFAULT_URDF_PATH, NEUTRAL_Q, RobotModel
@@ -93,6 +95,43 @@ def test_no_description_plans_on_the_package_urdf():
     model = planning_model("", gripper(0.0))
     assert all(abs(c.axial - FINGERTIP_M) < 1e-6
                for c in require_tool_frames_on_model(model, gripper(0.0), "urdf/baxter.urdf"))
+
+
+def _correction(xyz, rotvec):
+    Z = np.eye(4)
+    Z[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+    Z[:3, 3] = xyz
+    return Z
+
+
+def test_mount_corrections_are_applied_after_the_tool_offsets(bare_xml):
+    Z = _correction([0.003, -0.002, 0.004], np.radians([0.1, -0.2, 0.15]))
+    tooled = planning_model(bare_xml, gripper(0.1327))
+    corrected = planning_model(bare_xml, gripper(0.1327), {"right": Z})
+    for tip in ("gripper", "hand", "hand_camera"):
+        np.testing.assert_allclose(corrected.fk("right", NEUTRAL_Q, tip), Z @ tooled.fk("right", NEUTRAL_Q, tip),
+                                   atol=1e-9)
+        np.testing.assert_allclose(corrected.fk("left", NEUTRAL_Q, tip), tooled.fk("left", NEUTRAL_Q, tip),
+                                   atol=1e-12)
+    assert corrected.tool_offset("right") == 0.1327
+    # A correction moves hand and gripper alike: the tool-frame check sees the same fingertips.
+    checks = require_tool_frames_on_model(corrected, gripper(0.1327), "/robot_description")
+    assert all(abs(c.axial - FINGERTIP_M) < 1e-6 for c in checks)
+    np.testing.assert_array_equal(planning_model(bare_xml, gripper(0.1327), {}).fk("right", NEUTRAL_Q),
+                                  tooled.fk("right", NEUTRAL_Q))
+
+
+def test_a_bad_mount_correction_is_refused():
+    with pytest.raises(ValueError):
+        planning_model("", gripper(0.0), {"right": np.diag([1.0, 1.0, 2.0, 1.0])})
+    with pytest.raises(ValueError, match="side"):
+        planning_model("", gripper(0.0), {"centre": np.eye(4)})
+
+
+def test_mount_corrections_are_described_in_mm_and_deg():
+    Z = _correction([0.001, -0.002, 0.002], [0.0, 0.0, np.radians(0.25)])
+    assert describe_mount_corrections({"right": Z}) == "right 3.0 mm (1.0, -2.0, 2.0), 0.25 deg"
+    assert describe_mount_corrections({}) == "none"
 
 
 def _along_z(d):
