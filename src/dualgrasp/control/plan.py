@@ -217,22 +217,37 @@ def local_ik_solver(robot_model, **ik_kwargs) -> IKSolver:
     return solve
 
 
-def service_ik_solver(clients: Mapping, tool_transforms: Optional[Mapping[str, np.ndarray]] = None) -> IKSolver:
+def service_ik_solver(clients: Mapping, tool_transforms: Optional[Mapping[str, np.ndarray]] = None,
+                      base_corrections: Optional[Mapping[str, np.ndarray]] = None) -> IKSolver:
     """An :data:`IKSolver` on IK clients per side (e.g. :class:`dualgrasp.robot.client.IKClient`
     on Baxter's IK service): ``clients[side].solve(T, seed=seed)`` returns q (7,) or raises a
     :class:`~dualgrasp.errors.DualgraspError` (Unreachable, or the service failing), whose
     message becomes the solver's.
 
-    The robot's service solves for its own ``<side>_gripper``; when the planner's tip is that
-    frame moved by a tool offset, ``tool_transforms[side]`` is ``T_robotgripper_tip`` (4, 4,
-    :meth:`~dualgrasp.robot.kinematics.RobotModel.tool_transform`) and the service is asked for
-    ``T_base_tip @ inv(T_robotgripper_tip)``: the target moved back by the offset along the
-    hand's z."""
+    The robot's service solves for its own ``<side>_gripper`` on its own URDF; the planner's
+    target ``T_base_tip`` is converted to that:
+
+    - tool offset: ``tool_transforms[side]`` is ``T_robotgripper_tip`` (4, 4,
+      :meth:`~dualgrasp.robot.kinematics.RobotModel.tool_transform`): the target moved back by the
+      offset along the hand's z, ``T_base_tip @ inv(T_robotgripper_tip)``;
+    - arm alignment: ``base_corrections[side]`` is Z = ``T_seen_urdf`` (4, 4,
+      :meth:`~dualgrasp.robot.kinematics.RobotModel.mount_correction`), the planner's arm being
+      ``Z @`` the robot URDF's: the service is asked for
+      ``inv(Z) @ T_base_tip @ inv(T_robotgripper_tip)``, the pose of the URDF's gripper that puts
+      the corrected tip at ``T_base_tip``.
+
+    Raises:
+        ValueError: a transform that is not rigid (4, 4).
+    """
     inverse = {side: invert_transform(check_transform(T, f"tool_transforms[{side!r}]"))
                for side, T in dict(tool_transforms or {}).items()}
+    uncorrect = {side: invert_transform(check_transform(Z, f"base_corrections[{side!r}]"))
+                 for side, Z in dict(base_corrections or {}).items()}
 
     def solve(side, T, seed):
         target = T @ inverse[side] if side in inverse else T
+        if side in uncorrect:
+            target = uncorrect[side] @ target
         try:
             return clients[side].solve(target, seed=seed), "ok"
         except DualgraspError as exc:

@@ -462,3 +462,52 @@ def test_service_ik_is_asked_for_the_robots_gripper_when_the_tip_is_offset():
     T = tip.fk("left", q)
     without("left", T, NEUTRAL_Q)
     np.testing.assert_allclose(asked["left"], T)  # no tool transforms: the target as given
+
+
+def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
+    """Planning on the bare description + tool_offset + an arm alignment Z of the right arm:
+    the planner's tip is Z @ (the URDF's gripper moved by the offset); the robot's service, on its
+    own URDF, must be asked for inv(Z) @ T @ inv(T_robotgripper_tip) = the bare model's FK of
+    the same q, and gets the seed as given."""
+    from pathlib import Path
+
+    from scipy.spatial.transform import Rotation
+
+    from dualgrasp.control.plan import service_ik_solver
+    from dualgrasp.robot.kinematics import DEFAULT_URDF_PATH, NEUTRAL_Q, RobotModel
+    from dualgrasp.robot.urdf_fragments import bare_gripper_urdf
+
+    bare_xml = bare_gripper_urdf(Path(DEFAULT_URDF_PATH).read_text())
+    bare = RobotModel.from_xml(bare_xml)
+    Z = np.eye(4)
+    Z[:3, :3] = Rotation.from_rotvec(np.radians([0.3, -0.2, 0.4])).as_matrix()
+    Z[:3, 3] = [0.004, -0.003, 0.005]
+    planner = RobotModel.from_xml(bare_xml, tool_offsets={"left": 0.1327, "right": 0.1327}).with_mount_correction(
+        {"right": Z})
+    q = NEUTRAL_Q + np.array([0.1, -0.1, 0.05, 0.1, 0.0, -0.1, 0.2])
+    asked = {}
+
+    class Client:
+        def __init__(self, side):
+            self.side = side
+
+        def solve(self, T, seed=None):
+            asked[self.side] = (T, seed)
+            return q
+
+    solve = service_ik_solver({s: Client(s) for s in ("left", "right")},
+                              {s: planner.tool_transform(s) for s in ("left", "right")},
+                              {"right": planner.mount_correction("right")})
+    seed = NEUTRAL_Q + 0.01
+    for side in ("left", "right"):
+        result, message = solve(side, planner.fk(side, q), seed)
+        assert message == "ok"
+        np.testing.assert_array_equal(result, q)
+        np.testing.assert_allclose(asked[side][0], bare.fk(side, q), atol=1e-9)
+        np.testing.assert_array_equal(asked[side][1], seed)
+    # Only a correction, no tool transforms: inv(Z) @ T.
+    T = planner.fk("right", q)
+    service_ik_solver({"right": Client("right")}, base_corrections={"right": Z})("right", T, seed)
+    np.testing.assert_allclose(asked["right"][0], np.linalg.inv(Z) @ T, atol=1e-12)
+    with pytest.raises(ValueError, match="base_corrections"):
+        service_ik_solver({"right": Client("right")}, base_corrections={"right": np.diag([1.0, 2.0, 1.0, 1.0])})
