@@ -78,6 +78,12 @@ controller:
   motion_watch_distance: 0.01    # [rad] (0: off)
   motion_watch_lag: 0.25         # [s]
   ik: local                      # local (RobotModel) | service (Baxter IK service)
+  # Arm alignment (issue 16): the file calibrate_arm_alignment writes, the right arm's poses as the left hand
+  # camera sees them (a rigid correction Z in base, fitted from a tag on the right gripper). The main controller
+  # plans that arm at Z @ its URDF pose: Z moves the planning model's <side>_torso_arm_mount (local IK and FK),
+  # and with ik: service the robot's IK service (on the robot's own URDF) is asked for inv(Z) @ the target.
+  # '' = none: plan on the URDF as it is. A leading ~ is expanded.
+  arm_alignment_file: ""
   arm_speed_ratio: 0.6           # robot position-mode speed cap, above the plan's speed_ratio so streamed
                                  # trajectories are tracked without lag (SDK set_speed_ratio)
   # ---- safety watch (issue 17): both controllers check these every watch cycle of a phase ----

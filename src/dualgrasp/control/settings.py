@@ -11,6 +11,7 @@ Units: metres, radians, seconds, m/s, rad/s; joint vectors (7,) in SDK order.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, fields
 from typing import Mapping, Optional, Tuple
 
@@ -173,7 +174,10 @@ def load_controller_settings(path=None) -> "ControllerSettings":
 @dataclass
 class ControllerSettings:
     """Controller parameters (``config/grasp.yaml`` section ``controller``, the home of their
-    values and units; build it with :meth:`from_dict`)."""
+    values and units; build it with :meth:`from_dict`).
+
+    ``arm_alignment_file`` is a path (a leading ``~`` expanded) or ``""`` (none: plan on the
+    URDF as it is)."""
 
     sync_mode: str
     delay: float
@@ -204,17 +208,21 @@ class ControllerSettings:
     max_command_gap: float
     pace_lead: float
     pace_max_step: float
+    arm_alignment_file: str
 
     def __post_init__(self):
         self.sync_mode = sync.parse_sync_mode(self.sync_mode)
         for f in fields(self):
-            if f.name not in ("sync_mode", "ik"):
+            if f.name not in ("sync_mode", "ik", "arm_alignment_file"):
                 value = check_finite_scalar(getattr(self, f.name), f.name)
                 if value < 0:
                     raise ValueError(f"{f.name} must be >= 0, got {value}")
                 setattr(self, f.name, value)
         if self.ik not in ("local", "service"):
             raise ValueError(f"ik must be 'local' or 'service', got {self.ik!r}")
+        if not isinstance(self.arm_alignment_file, str):
+            raise ValueError(f"arm_alignment_file must be a path or '' (none), got {self.arm_alignment_file!r}")
+        self.arm_alignment_file = os.path.expanduser(self.arm_alignment_file)
         if not 0.0 < self.arm_speed_ratio <= 1.0:
             raise ValueError(f"arm_speed_ratio must be in (0, 1], got {self.arm_speed_ratio}")
         for name in ("watch_rate", "heartbeat_rate"):

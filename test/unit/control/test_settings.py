@@ -98,3 +98,22 @@ def test_a_partial_file_keeps_the_shipped_rest(tmp_path):
     assert plan.approach_height == 0.2 and plan.lift_height == SHIPPED["plan"]["lift_height"]
     assert settings == load_controller_settings()
     assert load_yaml(shipped_config_path(GRASP_CONFIG)) == SHIPPED
+
+
+def test_arm_alignment_file_is_none_by_default_and_a_path_is_expanded(tmp_path, monkeypatch):
+    assert SHIPPED["controller"]["arm_alignment_file"] == ""
+    assert load_controller_settings().arm_alignment_file == ""  # '': plan on the URDF as it is
+    monkeypatch.setenv("HOME", str(tmp_path))
+    settings = ControllerSettings.from_dict({"arm_alignment_file": "~/.ros/arm_alignment.yaml"})
+    assert settings.arm_alignment_file == str(tmp_path / ".ros" / "arm_alignment.yaml")
+    assert ControllerSettings.from_dict({"arm_alignment_file": "/data/a.yaml"}).arm_alignment_file == "/data/a.yaml"
+    path = _write(tmp_path, {"controller": {"arm_alignment_file": "/data/b.yaml"}})
+    assert load_grasp_file(path)[1].arm_alignment_file == "/data/b.yaml"
+
+
+@pytest.mark.parametrize("bad", [None, 1, ["a.yaml"]])
+def test_arm_alignment_file_must_be_a_string(tmp_path, bad):
+    path = _write(tmp_path, {"controller": {"arm_alignment_file": bad}})
+    with pytest.raises(ConfigError, match="arm_alignment_file must be a path") as err:
+        load_grasp_file(path)
+    assert err.value.source == str(path)
