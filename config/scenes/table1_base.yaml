@@ -84,6 +84,22 @@ objects:
 free_markers: []             # default none: interference markers on the table,
                              # each {family, id, size, pose: {x, y, yaw}}
 
+# gripper_markers: []        # default none: markers fixed on a gripper (a plate on its side); they move with
+#                            # the TRUE gripper (sim_world renders them at the mock's true <side>_gripper pose at
+#                            # each capture, moved by a held bar's compliance like the camera). Each:
+#   - side: right            # required: left | right: the marker rides on the frame <side>_gripper (URDF: at
+#                            # the fingertips, z along the fingers)
+#     marker: {family: tag36h11, id: 100, size: 0.05}   # family, id (required, unique in the scene), size
+#                            # (required), printed_size, quiet_zone_cells: as a bar end's marker above
+#     pose_in_gripper:       # required: the TRUE pose of the marker frame in <side>_gripper; the marker frame
+#                            # is the one of every marker: origin at the centre, x right and y up as printed,
+#                            # z the face normal, out of the printed face (a table marker's z is base +z)
+#       xyz: [0.0, 0.07, -0.12]   # required [m]
+#       rpy: [3.1416, 0.0, 0.0]   # default [0, 0, 0] [rad]: fixed-axis roll, pitch, yaw (URDF, scipy "xyz");
+#                                 # pi about x: the face looks up when the gripper points down
+#   The whole plate (printed square + quiet zone) is drawn, not the gripper; a plate seen from behind is
+#   not drawn. See arm_alignment.yaml.
+
 lighting:
   preset: natural            # natural | lighting (= extra_light); keys below override the preset
   # gain: 0.85               # preset natural: 0.85; lighting: 1.10

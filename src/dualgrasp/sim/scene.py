@@ -1,5 +1,6 @@
 """Scene model of the simulated left hand camera: table, bars with marked ends, free markers,
-lighting, camera placement and calibration errors, an optional hand; and the ground truth.
+lighting, camera placement and calibration errors, an optional hand, markers fixed on the
+grippers; and the ground truth.
 
 Frames and units (REP-103): metres, radians, frame ``base`` of Baxter (z up). The table is the
 plane z = ``table.z`` in ``base``. An object (a rigid bar, "box") has its frame at the centre of its
@@ -8,6 +9,9 @@ and y up as printed, z out of the printed face; its corners are listed top-left,
 bottom-right, bottom-left as printed, its size is the edge of the black square (AprilTag and
 ArUco convention). The camera frame ``left_hand_camera`` is the optical frame (x right, y down in
 the image, z forward). ``T_a_b`` maps points of frame b into frame a (see transforms.py).
+A gripper marker (``gripper_markers``) is given in the frame ``<side>_gripper`` (URDF: at the
+fingertips, z along the fingers); it moves with the gripper, so its pose in base is known only
+with the gripper's (:meth:`GripperMarker.placed`; the renderer is given the true gripper poses).
 
 Scene files are YAML (config/scenes/*.yaml document every key and default). Two composition
 keys keep the paper's many similar scenes short:
@@ -40,6 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from dualgrasp.perception.camera import BAXTER_LEFT_HAND_1280x800, CameraModel, SensorWindow
 from dualgrasp.perception.camera import baxter_camera_info_fields
+from dualgrasp.robot.spec import SIDES
 from dualgrasp.transforms import compose, invert_transform, make_transform, transform_points
 from dualgrasp.validation import check_finite_scalar
 from dualgrasp.config import check_keys, deep_merge
@@ -49,6 +54,7 @@ __all__ = [
     "BAXTER_CAMERA_MODES",
     "LIGHTING_PRESETS",
     "MarkerSpec",
+    "GripperMarker",
     "BarObject",
     "Table",
     "Lighting",
@@ -175,6 +181,9 @@ def _yaw_transform(x: float, y: float, z: float, yaw: float) -> np.ndarray:
 _MARKER_SCHEMA = {"family": None, "id": None, "size": None, "printed_size": None, "quiet_zone_cells": None,
                   "yaw": None}
 _PLANAR_POSE_SCHEMA = {"x": None, "y": None, "yaw": None}
+# a gripper marker's pose is a full 6-D pose: no in-plane yaw/offset keys
+_GRIPPER_MARKER_SCHEMA = {"side": None, "pose_in_gripper": {"xyz": None, "rpy": None},
+                          "marker": {k: None for k in ("family", "id", "size", "printed_size", "quiet_zone_cells")}}
 _SCENE_SCHEMA: Dict[str, Any] = {
     "extends": None,
     "variants": None,  # walked with the top schema, see _check_schema
@@ -194,6 +203,7 @@ _SCENE_SCHEMA: Dict[str, Any] = {
                  "pose": _PLANAR_POSE_SCHEMA,
                  "ends": [{"marker": dict(_MARKER_SCHEMA, offset=None)}]}],
     "free_markers": [dict(_MARKER_SCHEMA, pose=_PLANAR_POSE_SCHEMA)],
+    "gripper_markers": [_GRIPPER_MARKER_SCHEMA],
     "lighting": {"preset": None, "gain": None, "offset": None, "gradient": None, "vignetting": None,
                  "spot": {"u": None, "v": None, "radius": None, "strength": None}},
     "hand": {"pixel": None, "over_object": None, "pixel_offset": None, "scale": None, "rotation": None,
@@ -263,6 +273,34 @@ class MarkerSpec:
     def outer_size(self) -> float:
         """Printed edge including the white quiet zone [m]."""
         return self.printed_size * (self.cells + 2 * self.quiet_zone_cells) / self.cells
+
+
+@dataclass(frozen=True)
+class GripperMarker:
+    """A printed marker fixed on a gripper (a plate on its side): it moves with the gripper.
+
+    Attributes:
+        side: "left" or "right": it rides on the frame ``<side>_gripper`` (URDF: at the
+            fingertips, z along the fingers).
+        family, id, size, printed_size, quiet_zone_cells: as :class:`MarkerSpec`.
+        T_gripper_marker: (4, 4) TRUE pose of the marker frame (centre, x right and y up as
+            printed, z out of the printed face) in ``<side>_gripper``.
+    """
+
+    side: str
+    family: str
+    id: int
+    size: float
+    printed_size: float
+    quiet_zone_cells: int
+    T_gripper_marker: np.ndarray
+
+    def placed(self, T_base_gripper: np.ndarray) -> MarkerSpec:
+        """The marker as a :class:`MarkerSpec` at ``T_base_gripper @ T_gripper_marker`` (the
+        gripper's pose in base, (4, 4)): what :func:`marker_corners` and the renderer take."""
+        return MarkerSpec(family=self.family, id=self.id, size=self.size, printed_size=self.printed_size,
+                          quiet_zone_cells=self.quiet_zone_cells,
+                          T_base_marker=compose(np.asarray(T_base_gripper, float), self.T_gripper_marker))
 
 
 @dataclass(frozen=True)
@@ -486,10 +524,12 @@ class Scene:
     hand: Optional[HandSpec]
     seed: int
     params: Dict[str, Any] = field(default_factory=dict)  # the merged scene dict, for truth files
+    gripper_markers: Tuple[GripperMarker, ...] = ()       # markers riding on the grippers
 
     @property
     def markers(self) -> List[MarkerSpec]:
-        """Every marker: the objects' (in object order, end 0 first), then the free ones."""
+        """Every marker fixed in base: the objects' (in object order, end 0 first), then the free
+        ones (not the :attr:`gripper_markers`, whose pose is the gripper's)."""
         return [m for o in self.objects for m in o.markers] + list(self.free_markers)
 
 
@@ -621,14 +661,19 @@ def parse_scene(raw: Mapping, variant: Optional[str] = None, overrides: Optional
     for i, md in enumerate(raw.get("free_markers") or []):
         path = f"free_markers[{i}]"
         free.append(_parse_free_marker(_mapping(md, path), path, table, printed_pct))
-    _check_unique_ids(objects, free)
+    gripper = []
+    for i, gd in enumerate(_list(raw.get("gripper_markers") or [], "gripper_markers")):
+        path = f"gripper_markers[{i}]"
+        gripper.append(_parse_gripper_marker(_mapping(gd, path), path, printed_pct))
+    _check_unique_ids(objects, free, gripper)
 
     lighting = _parse_lighting(raw.get("lighting") or {})
     hand = None
     if raw.get("hand"):
         hand = _parse_hand(_mapping(raw["hand"], "hand"), objects, camera)
     return Scene(name=name, table=table, objects=tuple(objects), free_markers=tuple(free),
-                 lighting=lighting, camera=camera, hand=hand, seed=seed, params=_plain(raw))
+                 lighting=lighting, camera=camera, hand=hand, seed=seed, params=_plain(raw),
+                 gripper_markers=tuple(gripper))
 
 
 def _plain(value):
@@ -904,10 +949,34 @@ def _parse_free_marker(d: Mapping, path: str, table: Table, printed_pct: float) 
     return m
 
 
-def _check_unique_ids(objects: Sequence[BarObject], free: Sequence[MarkerSpec]) -> None:
+def _list(value, path: str) -> list:
+    if not isinstance(value, (list, tuple)):
+        raise _err(path, f"must be a list, got {type(value).__name__}")
+    return list(value)
+
+
+def _parse_gripper_marker(d: Mapping, path: str, printed_pct: float) -> GripperMarker:
+    """``{side, marker: {family, id, size, printed_size, quiet_zone_cells}, pose_in_gripper:
+    {xyz, rpy}}``: rpy fixed-axis roll, pitch, yaw (URDF, scipy "xyz"), default [0, 0, 0]."""
+    side = _get(d, "side", path)
+    if side not in SIDES:
+        raise _err(_sub(path, "side"), f"must be one of {list(SIDES)}, got {side!r}")
+    mpath = _sub(path, "marker")
+    md = _parse_marker(_mapping(_get(d, "marker", path), mpath), mpath, printed_pct)
+    ppath = _sub(path, "pose_in_gripper")
+    pose = _mapping(_get(d, "pose_in_gripper", path), ppath)
+    R = Rotation.from_euler("xyz", _vec(pose, "rpy", ppath, 3, [0.0, 0.0, 0.0])).as_matrix()
+    return GripperMarker(side=str(side), family=md["family"], id=md["id"], size=md["size"],
+                         printed_size=md["printed_size"], quiet_zone_cells=md["quiet_zone_cells"],
+                         T_gripper_marker=make_transform(R, _vec(pose, "xyz", ppath, 3)))
+
+
+def _check_unique_ids(objects: Sequence[BarObject], free: Sequence[MarkerSpec],
+                      gripper: Sequence[GripperMarker] = ()) -> None:
     seen = {}
     entries = [(m, f"objects[{i}].ends[{m.end}].marker.id") for i, o in enumerate(objects) for m in o.markers]
     entries += [(m, f"free_markers[{j}].id") for j, m in enumerate(free)]
+    entries += [(m, f"gripper_markers[{k}].marker.id") for k, m in enumerate(gripper)]
     for m, path in entries:
         key = (m.family, m.id)
         if key in seen:
@@ -991,6 +1060,12 @@ def _model_dict(m: CameraModel) -> dict:
             "D": [float(v) for v in m.D]}
 
 
+def _gripper_marker_dict(g: GripperMarker) -> dict:
+    at_origin = g.placed(np.eye(4))       # the gripper frame at base's origin: corners in the gripper frame
+    return {"side": g.side, "family": g.family, "id": g.id, "size": g.size, "printed_size": g.printed_size,
+            "pose_in_gripper": _pose_dict(g.T_gripper_marker), "corners_in_gripper": marker_corners(at_origin).tolist()}
+
+
 def scene_truth(scene: Scene) -> dict:
     """Ground truth of a scene as plain YAML-safe data.
 
@@ -999,8 +1074,10 @@ def scene_truth(scene: Scene) -> dict:
     ``objects`` (pose of the top-face centre, size, end points, marker ids), ``markers`` (per
     marker: family, id, nominal and printed size, pose in base, corners in base TL/TR/BR/BL,
     ``depth`` = Z of its centre in the camera frame [m], raw pixel centre and corners through
-    the TRUE calibration, whether it is fully in the image), and ``scene`` (the merged scene
-    parameters). Poses: position [m], quaternion x y z w.
+    the TRUE calibration, whether it is fully in the image), ``gripper_markers`` (per marker on
+    a gripper: side, family, id, nominal and printed size, its TRUE pose in ``<side>_gripper``
+    and its corners there TL/TR/BR/BL: where it is in base depends on the gripper), and
+    ``scene`` (the merged scene parameters). Poses: position [m], quaternion x y z w.
     """
     cam = scene.camera
     T_cam_base = invert_transform(cam.T_base_camera)
@@ -1036,5 +1113,6 @@ def scene_truth(scene: Scene) -> dict:
         "table_z": scene.table.z,
         "objects": objects,
         "markers": markers,
+        "gripper_markers": [_gripper_marker_dict(g) for g in scene.gripper_markers],
         "scene": scene.params,
     }

@@ -8,6 +8,7 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from dualgrasp.config import load_yaml
 from dualgrasp.errors import ConfigError
@@ -15,7 +16,7 @@ from dualgrasp.robot.kinematics import load_urdf
 from dualgrasp.sim.operator import WITHDRAW_AFTER_S, HandWithdrawal
 from dualgrasp.sim.scene import (BAXTER_CAMERA_MODES, LIGHTING_PRESETS, check_scene_keys, deep_merge, load_scene,
                                  load_scene_mapping, marker_corners, parse_overrides, parse_scene, scene_truth)
-from dualgrasp.transforms import invert_transform, transform_points
+from dualgrasp.transforms import invert_transform, make_transform, transform_points
 
 SCENES = Path(__file__).resolve().parents[3] / "config" / "scenes"
 BASE = SCENES / "table1_base.yaml"
@@ -362,3 +363,102 @@ def test_image_formation_keys_and_their_defaults():
     assert f.auto_exposure.target_mean == 90.0 and f.auto_exposure.rate == 0.5      # the rest default
     with pytest.raises(ConfigError, match="camera.auto_exposure.targetmean"):
         load_scene(BASE, overrides={"camera": {"auto_exposure": {"targetmean": 90.0}}})
+
+
+# ------------------------------------------------------------------------------ gripper markers
+TAG = {"side": "right", "marker": {"id": 100, "size": 0.05},
+       "pose_in_gripper": {"xyz": [0.001, 0.071, -0.118], "rpy": [3.1416, 0.01, -0.015]}}
+
+
+def test_a_scene_without_gripper_markers_has_none():
+    assert scene_with().gripper_markers == ()
+    assert scene_truth(scene_with())["gripper_markers"] == []
+    assert load_scene(BASE).gripper_markers == ()
+
+
+def test_gripper_marker_is_parsed_with_its_pose_in_the_gripper_frame():
+    s = scene_with(gripper_markers=[TAG], calibration_error={"printed_size_pct": 0.5})
+    (g,) = s.gripper_markers
+    assert (g.side, g.family, g.id, g.size, g.quiet_zone_cells) == ("right", "tag36h11", 100, 0.05, 1)
+    assert g.printed_size == pytest.approx(0.05 * 1.005)       # the scene's printed-size error applies
+    R = Rotation.from_euler("xyz", [3.1416, 0.01, -0.015]).as_matrix()
+    np.testing.assert_allclose(g.T_gripper_marker[:3, :3], R, atol=1e-12)
+    np.testing.assert_allclose(g.T_gripper_marker[:3, 3], [0.001, 0.071, -0.118], atol=1e-12)
+    # a gripper marker is not one of the markers fixed in base
+    assert [m.id for m in s.markers] == [0, 1]
+    # placed: T_base_gripper @ T_gripper_marker, the corners of the printed square around it
+    T_base_gripper = make_transform(Rotation.from_euler("xyz", [0.3, -0.2, 1.0]).as_matrix(), [0.6, -0.1, 0.05])
+    m = g.placed(T_base_gripper)
+    np.testing.assert_allclose(m.T_base_marker, T_base_gripper @ g.T_gripper_marker, atol=1e-12)
+    corners = marker_corners(m)
+    truth = scene_truth(s)["gripper_markers"][0]
+    np.testing.assert_allclose(corners, transform_points(T_base_gripper, np.array(truth["corners_in_gripper"])),
+                               atol=1e-12)
+    # TL, TR, BR, BL: x right, y up as printed, z out of the face
+    local = transform_points(invert_transform(m.T_base_marker), corners)
+    h = g.printed_size / 2
+    np.testing.assert_allclose(local, [[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], atol=1e-12)
+    assert truth["side"] == "right" and truth["id"] == 100 and truth["pose_in_gripper"]["position"] == \
+        pytest.approx([0.001, 0.071, -0.118])
+
+
+def test_gripper_marker_rpy_defaults_to_zero_and_the_face_looks_up_with_the_gripper_down():
+    s = scene_with(gripper_markers=[deep_merge(TAG, {"pose_in_gripper": {"rpy": None}})])
+    np.testing.assert_allclose(s.gripper_markers[0].T_gripper_marker[:3, :3], np.eye(3))
+    s = scene_with(gripper_markers=[TAG])
+    gripper_down = make_transform(Rotation.from_euler("x", math.pi).as_matrix(), [0.6, 0.1, 0.1])  # z along -z base
+    face = s.gripper_markers[0].placed(gripper_down).T_base_marker[:3, 2]
+    assert face[2] > 0.99
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"side": "middle"}, "gripper_markers[0].side"),
+    ({"side": None}, "gripper_markers[0].side"),
+    ({"marker": None}, "gripper_markers[0].marker"),
+    ({"marker": {"size": -0.05}}, "gripper_markers[0].marker.size"),
+    ({"marker": {"id": 9999}}, "gripper_markers[0].marker.id"),
+    ({"marker": {"family": "tag99h1"}}, "gripper_markers[0].marker.family"),
+    ({"pose_in_gripper": None}, "gripper_markers[0].pose_in_gripper"),
+    ({"pose_in_gripper": {"xyz": [0.0, 0.07]}}, "gripper_markers[0].pose_in_gripper.xyz"),
+    ({"pose_in_gripper": {"xyz": None}}, "gripper_markers[0].pose_in_gripper.xyz"),
+    ({"pose_in_gripper": {"rpy": [0.0, "a", 0.0]}}, "gripper_markers[0].pose_in_gripper.rpy"),
+    ({"pose_in_gripper": [0.0, 0.07, -0.12]}, "gripper_markers[0].pose_in_gripper"),
+])
+def test_a_malformed_gripper_marker_is_refused_naming_its_key(change, key):
+    with pytest.raises(ValueError) as err:
+        scene_with(gripper_markers=[deep_merge(TAG, change)])
+    assert f"'{key}'" in str(err.value)
+
+
+def test_gripper_markers_must_be_a_list_of_mappings():
+    with pytest.raises(ValueError, match="'gripper_markers'"):
+        scene_with(gripper_markers=TAG)
+    with pytest.raises(ValueError, match=re.escape("'gripper_markers[0]'")):
+        scene_with(gripper_markers=[3])
+
+
+@pytest.mark.parametrize("text, key", [
+    ("gripper_markers: [{side: right, colour: 1}]\n", "gripper_markers[0].colour"),
+    ("gripper_markers: [{side: right, marker: {id: 100, size: 0.05, yaw: 0.1}}]\n", "gripper_markers[0].marker.yaw"),
+    ("gripper_markers: [{side: right, marker: {id: 100, size: 0.05, offset: [0, 0]}}]\n",
+     "gripper_markers[0].marker.offset"),
+    ("gripper_markers: [{side: right, pose_in_gripper: {xyz: [0, 0, 0], rpy: [0, 0, 0], quat: 1}}]\n",
+     "gripper_markers[0].pose_in_gripper.quat"),
+])
+def test_unknown_gripper_marker_keys_are_refused(tmp_path, text, key):
+    f = tmp_path / "s.yaml"
+    f.write_text(f"extends: {BASE}\n{text}")
+    with pytest.raises(ConfigError) as err:
+        load_scene(f)
+    assert err.value.key == key and err.value.source == str(f)
+
+
+def test_gripper_marker_ids_must_not_clash_with_the_scenes_other_markers():
+    with pytest.raises(ValueError, match=re.escape("'gripper_markers[0].marker.id'") + ".*appears twice"):
+        scene_with(gripper_markers=[deep_merge(TAG, {"marker": {"id": 1}})])            # a bar's
+    with pytest.raises(ValueError, match=re.escape("'gripper_markers[0].marker.id'")):
+        scene_with(free_markers=[{"id": 100, "size": 0.05, "pose": {"x": 0.7, "y": 0.3}}], gripper_markers=[TAG])
+    with pytest.raises(ValueError, match=re.escape("'gripper_markers[1].marker.id'")):
+        scene_with(gripper_markers=[TAG, deep_merge(TAG, {"side": "left"})])
+    other_family = deep_merge(TAG, {"marker": {"id": 1, "family": "tag25h9"}})          # another family: no clash
+    assert scene_with(gripper_markers=[other_family]).gripper_markers[0].family == "tag25h9"
