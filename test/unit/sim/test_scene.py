@@ -44,7 +44,8 @@ def test_every_shipped_scene_loads_and_sees_all_its_markers():
         variants = [None] + sorted((yaml.safe_load(f.read_text()).get("variants") or {}))
         for v in variants:
             truth = scene_truth(load_scene(f, variant=v))
-            assert truth["markers"], f"{f.name}:{v} has no markers"
+            # a scene's markers are in base, or on a gripper (arm_alignment.yaml: in view once the arm presents them)
+            assert truth["markers"] or truth["gripper_markers"], f"{f.name}:{v} has no markers"
             for m in truth["markers"]:
                 assert m["in_image"], f"{f.name}:{v}: marker {m['id']} not fully in the image"
 
@@ -60,7 +61,7 @@ def test_shipped_scene_file_loads_with_every_variant_and_only_known_keys(path):
     variants = sorted(own.get("variants") or {})  # inherited variants are the parent's (other objects)
     for v in [None] + variants:
         scene = load_scene(path, variant=v)
-        assert scene.objects or scene.free_markers, f"{path.name}:{v} has no markers"
+        assert scene.objects or scene.free_markers or scene.gripper_markers, f"{path.name}:{v} has no markers"
 
 
 def test_an_unknown_key_names_the_key_and_the_file_that_holds_it(tmp_path):
@@ -462,3 +463,19 @@ def test_gripper_marker_ids_must_not_clash_with_the_scenes_other_markers():
         scene_with(gripper_markers=[TAG, deep_merge(TAG, {"side": "left"})])
     other_family = deep_merge(TAG, {"marker": {"id": 1, "family": "tag25h9"}})          # another family: no clash
     assert scene_with(gripper_markers=[other_family]).gripper_markers[0].family == "tag25h9"
+
+
+def test_arm_alignment_scene_has_the_true_tag_on_the_right_gripper_and_no_bar():
+    s = load_scene(SCENES / "arm_alignment.yaml")
+    assert s.objects == () and s.free_markers == () and s.hand is None
+    (g,) = s.gripper_markers
+    assert (g.side, g.family, g.id, g.size) == ("right", "tag36h11", 100, 0.05)
+    assert s.table.z == pytest.approx(s.camera.T_base_camera[2, 3] - 0.50)
+    np.testing.assert_allclose(s.camera.T_base_camera[:3, 3], [0.62, 0.12, 0.30], atol=0.01)
+    assert s.lighting.preset == "natural"
+    # the TRUE mount: 1-2 mm and about 1 deg from the nominal one ([0, 0.07, -0.12], [pi, 0, 0])
+    nominal = make_transform(Rotation.from_euler("xyz", [math.pi, 0, 0]).as_matrix(), [0.0, 0.07, -0.12])
+    d = invert_transform(nominal) @ g.T_gripper_marker
+    assert 1e-3 < np.linalg.norm(d[:3, 3]) < 3e-3
+    assert 0.5 < math.degrees(Rotation.from_matrix(d[:3, :3]).magnitude()) < 1.5
+    assert load_yaml(SCENES / "arm_alignment.yaml")["variants"] == {}   # none of table1_base's bar positions
