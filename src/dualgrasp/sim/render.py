@@ -12,7 +12,10 @@ Pipeline per frame (OpenCV throughout; rendering uses the TRUE calibration):
    silhouette (convex hull of the projected box, in a darker shade: *the visible sides are
    approximate*, one flat shade, and a bar in front hides what is behind only through this
    painter's order), its top face (anti-aliased polygons whose edges are subdivided and
-   distorted), and its markers.
+   distorted), and its markers; then the **gripper markers** (``gripper_markers`` of the scene,
+   at the gripper poses :meth:`SceneRenderer.render` is given: nearer the camera than the table
+   and the bars in every use, so drawn after them; only the printed marker with its white quiet
+   zone, not the gripper; a marker seen from behind is not drawn).
 3. **Markers**, by homography with supersampling and area filtering: for ``supersample`` x
    ``supersample`` sub-pixels of the marker's region, the ideal position (the map, enlarged
    bilinearly), the texel through the inverse plane homography, a bilinear texture sample
@@ -31,8 +34,8 @@ Pipeline per frame (OpenCV throughout; rendering uses the TRUE calibration):
    twist and with a fixed exposure a frame is a pure function of (scene, pose, seed, frame
    index); the defaults of the new keys leave a render as it was before them.
 
-Stages 1-4 are cached for an unchanged camera and object pose (a static camera only pays for
-stage 5). Pixel convention: the centre of the top-left pixel is (0, 0), as in OpenCV and
+Stages 1-4 are cached for an unchanged camera, object and gripper pose (a static camera only pays
+for stage 5). Pixel convention: the centre of the top-left pixel is (0, 0), as in OpenCV and
 camera.py. Pure module: no rospy.
 """
 from __future__ import annotations
@@ -46,6 +49,7 @@ import numpy as np
 
 from dualgrasp.perception.camera import CameraModel
 from dualgrasp.perception.markers import marker_image
+from dualgrasp.robot.spec import SIDES
 from dualgrasp.sim.scene import BarObject, ImageFormation, MarkerSpec, Scene, Table
 from dualgrasp.transforms import compose, invert_transform
 from dualgrasp.validation import check_finite_array, check_transform
@@ -176,7 +180,8 @@ class SceneRenderer:
 
     def render(self, T_base_camera=None, frame_index: int = 0, seed: Optional[int] = None,
                object_poses: Optional[Mapping[str, np.ndarray]] = None, camera_twist: Optional[Sequence[float]] = None,
-               exposure: Optional[ExposureState] = None, hand: bool = True) -> np.ndarray:
+               exposure: Optional[ExposureState] = None, hand: bool = True,
+               gripper_poses: Optional[Mapping[str, np.ndarray]] = None) -> np.ndarray:
         """One raw camera frame (H, W, 3) uint8 BGR.
 
         Args:
@@ -193,22 +198,28 @@ class SceneRenderer:
                 renderer's own :attr:`exposure`). Ignored with a fixed exposure gain.
             hand: whether the scene's hand is in this frame (False: the operator withdrew it,
                 dualgrasp.sim.operator); no effect in a scene without one.
+            gripper_poses: optional {side: T_base_gripper (4, 4)}, the TRUE pose of the frame
+                ``<side>_gripper`` in base: the scene's gripper markers of that side are drawn at
+                ``T_base_gripper @ T_gripper_marker``; a side not given has its markers left out
+                (no effect in a scene without gripper markers). The motion blur of a moving
+                camera treats them as still in base.
         Raises:
-            ValueError: a pose is not a rigid transform, an unknown object name, a twist that
-                is not 6 finite numbers.
+            ValueError: a pose is not a rigid transform, an unknown object name or side, a twist
+                that is not 6 finite numbers.
         """
         T = (self.scene.camera.T_base_camera if T_base_camera is None
              else check_transform(T_base_camera, "T_base_camera"))
         poses = self._object_poses(object_poses)
-        key = (T.tobytes(), tuple(sorted((k, v.tobytes()) for k, v in poses.items())))
+        grippers = self._gripper_poses(gripper_poses)
+        key = self._geometry_key(T, poses, grippers)
         if key != self._cache_key:
-            self._cache_img = self._render_geometry(T, poses)
+            self._cache_img = self._render_geometry(T, poses, grippers)
             self._cache_key = key
         img = self._cache_img
         if self._hand is not None and hand:
             img = self._paste_hand(img.copy())
         moving = camera_twist is not None and np.any(check_finite_array(camera_twist, "camera_twist", shape=(6,)))
-        depth = self.depth_map(T, object_poses) if (moving or self.former.needs_depth) else None
+        depth = self.depth_map(T, object_poses, gripper_poses) if (moving or self.former.needs_depth) else None
         img = self.former.blur(img, depth)
         if moving:
             img = self.former.motion_blur(img, depth, camera_twist)
@@ -232,9 +243,32 @@ class SceneRenderer:
             poses[name] = check_transform(T, f"object_poses[{name!r}]")
         return poses
 
-    def _render_geometry(self, T_base_camera: np.ndarray, poses: Dict[str, np.ndarray]) -> np.ndarray:
+    def _gripper_poses(self, gripper_poses) -> Dict[str, np.ndarray]:
+        """{side: T_base_gripper} of the sides given that carry a gripper marker (checked)."""
+        carried = {g.side for g in self.scene.gripper_markers}
+        out = {}
+        for side, T in (gripper_poses or {}).items():
+            if side not in SIDES:
+                raise ValueError(f"gripper_poses: unknown side {side!r}; known: {list(SIDES)}")
+            T = check_transform(T, f"gripper_poses[{side!r}]")
+            if side in carried:
+                out[side] = T
+        return out
+
+    @staticmethod
+    def _geometry_key(T: np.ndarray, poses: Dict[str, np.ndarray], grippers: Dict[str, np.ndarray]) -> tuple:
+        """Cache key of the geometry stages (and the depth map): every pose they depend on."""
+        return (T.tobytes(), tuple(sorted((k, v.tobytes()) for k, v in poses.items())),
+                tuple(sorted((k, v.tobytes()) for k, v in grippers.items())))
+
+    def _placed_gripper_markers(self, grippers: Dict[str, np.ndarray]):
+        """The scene's gripper markers of the sides in ``grippers``, placed (MarkerSpec in base)."""
+        return [g.placed(grippers[g.side]) for g in self.scene.gripper_markers if g.side in grippers]
+
+    def _render_geometry(self, T_base_camera: np.ndarray, poses: Dict[str, np.ndarray],
+                         grippers: Optional[Dict[str, np.ndarray]] = None) -> np.ndarray:
         """The raw image before hand, blur and photometry: the table, free markers, then bars
-        far to near with their markers."""
+        far to near with their markers, then the markers on the grippers posed in ``grippers``."""
         T_cam_base = invert_transform(T_base_camera)
         img = self._draw_table(T_cam_base)
         for m in self.scene.free_markers:
@@ -245,6 +279,10 @@ class SceneRenderer:
             self._draw_bar(img, T_cam_obj, obj)
             for m in obj.markers:
                 self._draw_marker(img, T_cam_obj @ self._T_obj_marker[(m.family, m.id)], m)
+        for m in self._placed_gripper_markers(grippers or {}):
+            T_cam_marker = compose(T_cam_base, m.T_base_marker)
+            if _faces_camera(T_cam_marker):
+                self._draw_marker(img, T_cam_marker, m)
         return img
 
     def _plane_homography(self, T_cam_patch: np.ndarray, A_tex: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -440,27 +478,31 @@ class SceneRenderer:
         return cv2.merge([g, g, g])
 
     # ------------------------------------------------------------------ depth
-    def depth_map(self, T_base_camera=None, object_poses: Optional[Mapping[str, np.ndarray]] = None) -> np.ndarray:
+    def depth_map(self, T_base_camera=None, object_poses: Optional[Mapping[str, np.ndarray]] = None,
+                  gripper_poses: Optional[Mapping[str, np.ndarray]] = None) -> np.ndarray:
         """(H, W) float32 depth [m] (Z in the camera frame) of the surface each raw pixel sees:
         the table plane, the bars' top faces over their silhouettes (their sides approximated
-        by the top face's plane), :data:`_FAR_M` where no surface is seen. Markers lie on the
-        table or a bar top, so they share its depth; the hand (a pasted cut-out) has none."""
+        by the top face's plane), the gripper markers' plates (their printed square with the
+        quiet zone, at the ``gripper_poses`` of :meth:`render`), :data:`_FAR_M` where no
+        surface is seen. Table and bar markers lie on the table or a bar top, so they share its
+        depth; the hand (a pasted cut-out) has none."""
         T = (self.scene.camera.T_base_camera if T_base_camera is None
              else check_transform(T_base_camera, "T_base_camera"))
         poses = self._object_poses(object_poses)
-        key = (T.tobytes(), tuple(sorted((k, v.tobytes()) for k, v in poses.items())))
+        grippers = self._gripper_poses(gripper_poses)
+        key = self._geometry_key(T, poses, grippers)
         if self._depth_key != key:
-            self._depth = self._compute_depth(invert_transform(T), poses)
+            self._depth = self._compute_depth(invert_transform(T), poses, grippers)
             self._depth_key = key
         return self._depth
 
-    def _compute_depth(self, T_cam_base: np.ndarray, poses: Dict[str, np.ndarray]) -> np.ndarray:
+    def _compute_depth(self, T_cam_base: np.ndarray, poses: Dict[str, np.ndarray],
+                       grippers: Optional[Dict[str, np.ndarray]] = None) -> np.ndarray:
         table = self.scene.table
         T_base_table = np.eye(4)
         T_base_table[:3, 3] = [table.center[0], table.center[1], table.z]
         depth = plane_depth(self.model, self._ideal_map, T_cam_base @ T_base_table)
         order = sorted(self.scene.objects, key=lambda o: -np.linalg.norm((T_cam_base @ poses[o.name])[:3, 3]))
-        H, W = depth.shape
         for obj in order:
             T_cam_obj = compose(T_cam_base, poses[obj.name])
             hl, hw = obj.length / 2.0, obj.width / 2.0
@@ -469,18 +511,31 @@ class SceneRenderer:
             pts = self._raw_polygon(local @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
             if pts is None:
                 continue
-            x0, y0 = np.maximum(np.floor(pts.min(axis=0)).astype(int) - 1, 0)
-            x1, y1 = np.minimum(np.ceil(pts.max(axis=0)).astype(int) + 2, [W, H])
-            if x1 <= x0 or y1 <= y0:
-                continue
-            mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
-            cv2.fillPoly(mask, np.round((pts - [x0, y0]) * (1 << _POLY_SHIFT)).astype(np.int32).reshape(1, -1, 2), 1,
-                         shift=_POLY_SHIFT)
-            top = plane_depth(self.model, self._ideal_map[y0:y1, x0:x1], T_cam_obj)
-            roi = depth[y0:y1, x0:x1]
-            roi[mask > 0] = top[mask > 0]
+            self._paint_plane_depth(depth, pts, T_cam_obj)
+        for m in self._placed_gripper_markers(grippers or {}):
+            T_cam_marker = compose(T_cam_base, m.T_base_marker)
+            h = m.outer_size / 2.0
+            square = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]])
+            pts = self._raw_polygon(square @ T_cam_marker[:3, :3].T + T_cam_marker[:3, 3])
+            if pts is not None and _faces_camera(T_cam_marker):
+                self._paint_plane_depth(depth, pts, T_cam_marker)
         depth.setflags(write=False)
         return depth
+
+    def _paint_plane_depth(self, depth: np.ndarray, pts: np.ndarray, T_cam_plane: np.ndarray) -> None:
+        """Overwrite ``depth`` inside the raw polygon ``pts`` with the depth of the plane z = 0 of
+        ``T_cam_plane``."""
+        H, W = depth.shape
+        x0, y0 = np.maximum(np.floor(pts.min(axis=0)).astype(int) - 1, 0)
+        x1, y1 = np.minimum(np.ceil(pts.max(axis=0)).astype(int) + 2, [W, H])
+        if x1 <= x0 or y1 <= y0:
+            return
+        mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.fillPoly(mask, np.round((pts - [x0, y0]) * (1 << _POLY_SHIFT)).astype(np.int32).reshape(1, -1, 2), 1,
+                     shift=_POLY_SHIFT)
+        top = plane_depth(self.model, self._ideal_map[y0:y1, x0:x1], T_cam_plane)
+        roi = depth[y0:y1, x0:x1]
+        roi[mask > 0] = top[mask > 0]
 
     # ------------------------------------------------------------------ exposure
     def exposure_state(self, seed: Optional[int] = None) -> "ExposureState":
@@ -509,6 +564,12 @@ class ExposureState:
         error = controller.target_mean / max(float(frame_mean), 1.0)
         gain = self.gain * error ** controller.rate * math.exp(controller.jitter * float(self.rng.standard_normal()))
         self.gain = float(np.clip(gain, controller.min_gain, controller.max_gain))
+
+
+def _faces_camera(T_cam_marker: np.ndarray) -> bool:
+    """Whether the printed face (z out of it) of a marker at ``T_cam_marker`` faces the camera
+    (the camera centre lies on its +z side)."""
+    return float(T_cam_marker[:3, 2] @ T_cam_marker[:3, 3]) < 0.0
 
 
 def plane_depth(model: CameraModel, ideal_map: np.ndarray, T_cam_plane: np.ndarray) -> np.ndarray:

@@ -389,3 +389,101 @@ def test_the_error_profiles_true_camera_ideal_renders_as_today_baxter_exposes_au
     still = renderer.render(frame_index=9, exposure=renderer.exposure_state())
     moving = renderer.render(frame_index=9, exposure=renderer.exposure_state(), camera_twist=[0.2, 0, 0, 0, 0, 0])
     assert not np.array_equal(still, moving)
+
+
+# ------------------------------------------------------------------------------ gripper markers
+# The arm alignment tag (config/scenes/arm_alignment.yaml): on the TRUE right gripper, drawn at the
+# gripper pose render() is given.
+ARM = SCENES / "arm_alignment.yaml"
+# tag poses in base (rpy [rad], centre [m]): level under the camera, and turned / tilted as the
+# calibration presents it (the camera is at about (0.62, 0.12, 0.30) looking down)
+TAG_POSES = [([0.0, 0.0, 0.0], [0.62, 0.12, 0.05]), ([0.2, -0.15, 0.4], [0.58, 0.08, 0.08]),
+             ([-0.3, 0.25, -0.8], [0.66, 0.17, 0.0]), ([0.35, 0.1, 0.78], [0.55, 0.2, -0.05])]
+
+
+def _gripper_pose(scene, rpy, centre):
+    """T_base_gripper that puts the scene's (first) gripper marker at (rpy, centre) in base."""
+    g = scene.gripper_markers[0]
+    T_base_tag = np.eye(4)
+    T_base_tag[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+    T_base_tag[:3, 3] = centre
+    return T_base_tag @ np.linalg.inv(g.T_gripper_marker)
+
+
+def _projected_corners(scene, marker):
+    """The TRUE-calibration raw pixels of a placed marker's corners (TL, TR, BR, BL)."""
+    from dualgrasp.sim.scene import marker_corners
+    from dualgrasp.transforms import invert_transform, transform_points
+    return scene.camera.true_model.project(transform_points(invert_transform(scene.camera.T_base_camera),
+                                                            marker_corners(marker)))
+
+
+@pytest.mark.parametrize("rpy, centre", TAG_POSES)
+def test_gripper_marker_corners_lie_on_the_projected_truth(rpy, centre, detector):
+    """The tag on the true right gripper: the detector's corners within 0.1 px of its projected
+    corners (measured <= 0.034 px, 0.22-0.35 m from the camera), the edge-profile fit within
+    0.05 px (measured <= 0.009 px)."""
+    scene = load_scene(ARM, overrides=NOISE_FREE)
+    T_base_gripper = _gripper_pose(scene, rpy, centre)
+    img = SceneRenderer(scene).render(gripper_poses={"right": T_base_gripper})
+    truth = _projected_corners(scene, scene.gripper_markers[0].placed(T_base_gripper))
+    found = detector.detect(img)
+    assert [d.id for d in found] == [100]
+    np.testing.assert_allclose(found[0].corners, truth, atol=0.1)
+    model = scene.camera.true_model
+    gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).astype(float)
+    ideal = _refine_corners(gray, np.asarray(found[0].corners, float), model)
+    np.testing.assert_allclose(ideal, model.undistort_pixels(truth), atol=0.05)
+
+
+def test_without_gripper_poses_a_scene_renders_as_without_its_gripper_markers():
+    """Bit for bit (noise, lighting and all): no gripper pose, or only the pose of a side that
+    carries no marker, leaves the tag out; a scene without gripper markers ignores the poses."""
+    plain = SceneRenderer(load_scene(ARM, overrides={"gripper_markers": []}))
+    r = SceneRenderer(load_scene(ARM))
+    T = _gripper_pose(r.scene, *TAG_POSES[1])
+    for i in range(2):
+        ref = plain.render(frame_index=i)
+        assert np.array_equal(r.render(frame_index=i), ref)
+        assert np.array_equal(r.render(frame_index=i, gripper_poses={"left": T}), ref)
+    assert not np.array_equal(r.render(frame_index=0, gripper_poses={"right": T}), plain.render(frame_index=0))
+    table = SceneRenderer(load_scene(SCENES / "table1_NL_d3.yaml"))
+    assert np.array_equal(table.render(frame_index=1, gripper_poses={"right": T, "left": T}),
+                          SceneRenderer(load_scene(SCENES / "table1_NL_d3.yaml")).render(frame_index=1))
+
+
+def test_the_render_cache_follows_the_gripper_pose(detector):
+    scene = load_scene(ARM, overrides=NOISE_FREE)
+    r = SceneRenderer(scene)
+    poses = [_gripper_pose(scene, *p) for p in TAG_POSES[:2]]
+    first = r.render(gripper_poses={"right": poses[0]})
+    second = r.render(gripper_poses={"right": poses[1]})
+    assert not np.array_equal(first, second)
+    assert np.array_equal(second, SceneRenderer(scene).render(gripper_poses={"right": poses[1]}))
+    assert np.array_equal(r.render(gripper_poses={"right": poses[0]}), first)
+    assert np.array_equal(r.render(), SceneRenderer(scene).render())              # the tag leaves with its pose
+    # a 1 mm move of the gripper moves the tag's corners (the cache is not fooled by a small change)
+    moved = poses[0].copy()
+    moved[0, 3] += 1e-3
+    shifted = detector.detect(r.render(gripper_poses={"right": moved}))[0].corners
+    expected = _projected_corners(scene, scene.gripper_markers[0].placed(moved))
+    np.testing.assert_allclose(shifted, expected, atol=0.1)
+    assert np.abs(np.asarray(shifted) - detector.detect(first)[0].corners).max() > 1.0
+
+
+def test_gripper_marker_depth_and_back_face_and_bad_poses():
+    scene = load_scene(ARM, overrides=NOISE_FREE)
+    r = SceneRenderer(scene)
+    T = _gripper_pose(scene, *TAG_POSES[0])                    # level, 0.25 m below the camera, at its axis
+    m = scene.gripper_markers[0].placed(T)
+    u, v = np.round(_projected_corners(scene, m).mean(axis=0)).astype(int)
+    depth = r.depth_map(gripper_poses={"right": T})
+    assert depth[v, u] == pytest.approx(0.25, abs=1e-3)        # the tag's plate, not the table (0.50 m)
+    assert r.depth_map()[v, u] == pytest.approx(0.50, abs=2e-3)
+    # seen from behind (the gripper turned over): the plate's back is not drawn
+    flipped = _gripper_pose(scene, [math.pi, 0.0, 0.0], [0.62, 0.12, 0.05])
+    assert np.array_equal(r.render(gripper_poses={"right": flipped}), r.render())
+    with pytest.raises(ValueError, match="unknown side"):
+        r.render(gripper_poses={"middle": T})
+    with pytest.raises(ValueError, match="gripper_poses"):
+        r.render(gripper_poses={"right": np.zeros((4, 4))})
