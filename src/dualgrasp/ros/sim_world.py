@@ -12,7 +12,10 @@ Holds a scene (dualgrasp.sim.scene) and runs, on ROS time (:class:`~dualgrasp.si
   extrinsic error, moved by a held bar's compliance) with the objects at their current poses;
   the image is stamped with the robot's clock at the capture (offset, drift, jitter of the mock's
   robot_errors document) and published the sampled camera latency later, once /tf has the
-  (nominal) camera pose at that stamp (which is what perception looks up). A scene's operator
+  (nominal) camera pose at that stamp (which is what perception looks up). A scene's gripper
+  markers (the arm alignment tag) are drawn on the TRUE grippers at the capture (moved by a held
+  bar's compliance as the camera is); a frame whose gripper truth is missing is rendered without
+  them. A scene's operator
   hand (Table 2) is in the frames until a reaction time after the camera first moves
   (dualgrasp.sim.operator: the operator steps back when the robot moves).
 
@@ -82,7 +85,7 @@ from dualgrasp.sim.scene import load_scene
 from dualgrasp.sim.truth import reset_summary, truth_document
 from dualgrasp.sim.visual import scene_boxes
 from dualgrasp.sim.world_timing import (TWIST_INTERVAL_S, RenderRequest, WorldSchedule, camera_clock, camera_twist,
-                                        render_frame)
+                                        gripper_marker_frames, gripper_render_poses, render_frame)
 
 __all__ = ["SimWorldNode", "box_markers", "world_profile"]
 
@@ -367,6 +370,7 @@ class SimWorldNode:
         T_cam = self._true_pose(self.params.camera_frame, t, self.params.truth_timeout)
         if T_cam is None:
             return
+        marker_frames, T_grippers = self._true_marker_grippers(t)
         T_prev = self._previous_camera_pose(t) if self.profile.camera.motion_blur else None
         with self.lock:
             self.frame_index += 1
@@ -375,6 +379,9 @@ class SimWorldNode:
                 "camera_twist": camera_twist(correction @ T_prev, correction @ T_cam, TWIST_INTERVAL_S)}
             if self.operator is not None:
                 extra["hand"] = self._operator_hand_visible(t, correction @ T_cam)
+            if T_grippers is not None:
+                extra["gripper_poses"] = gripper_render_poses(
+                    marker_frames, T_grippers, {s: self.world.gripper_correction(s) for s in marker_frames})
             request = RenderRequest(correction @ T_cam, self.world.object_poses(), self.frame_index, t,
                                     self.image_clock.stamp(t), extra)
             renderer, camera = self.renderer, self.camera_setup
@@ -386,6 +393,20 @@ class SimWorldNode:
                 self.schedule.publish_later(wake, frame)
         if now:
             self.publish_frame(frame)
+
+    def _true_marker_grippers(self, t):
+        """({side: truth frame}, {frame: true T_base_frame} or None) of the grippers that carry
+        the scene's gripper markers, at the camera's tick ``t`` (already in the truth buffer: no
+        wait; on the wall clock the latest tick). None (warned, throttled) when missing: the
+        frame is then rendered without those markers rather than dropped."""
+        frames = gripper_marker_frames(self.scene, self.params.gripper_frames)
+        if not frames:
+            return frames, None
+        poses = self._true_poses(list(frames.values()), t, wait=0.0)
+        if poses is None:
+            rospy.logwarn_throttle(WARN_PERIOD_S, "sim_world: frame at %.3f rendered without the markers on the "
+                                   "%s gripper(s) (no true pose)", t, ", ".join(frames))
+        return frames, poses
 
     def _operator_hand_visible(self, t, T_cam) -> bool:
         """Whether the operator's hand is in the frame captured at ``t`` (dualgrasp.sim.operator);

@@ -14,7 +14,9 @@ does whatever fell due (late physics steps collapse into one, as a rospy.Timer's
 :class:`RenderRequest`: everything a frame's render needs, taken at its capture (the true camera
 pose on the true hand, the objects' poses, the frame index); :func:`render_frame` calls the
 renderer with it. A new render() argument (auto-exposure, motion blur) is one more field here and
-one more keyword in :func:`render_frame`.
+one more keyword in :func:`render_frame`. :func:`gripper_marker_frames` and
+:func:`gripper_render_poses`: where a scene's gripper markers are at a capture (render's
+``gripper_poses``, from the true gripper frames).
 
 :func:`camera_clock`: the robot clock that stamps the camera's images: the robot's clock offset and
 drift (the robot_errors document of the mock), its own jitter stream. Times in seconds.
@@ -33,7 +35,7 @@ from dualgrasp.sim.mock_robot import twist_from_poses
 from dualgrasp.validation import check_non_negative, check_positive
 
 __all__ = ["WorldSchedule", "Due", "RenderRequest", "render_frame", "camera_clock", "camera_twist",
-           "CAMERA_JITTER_STREAM", "TWIST_INTERVAL_S"]
+           "gripper_marker_frames", "gripper_render_poses", "CAMERA_JITTER_STREAM", "TWIST_INTERVAL_S"]
 
 #: the true camera's velocity at a capture is the difference of its poses this far apart [s] (one
 #: physics step of the mock: its truth comes at 100 Hz)
@@ -158,6 +160,23 @@ def render_frame(renderer, request: RenderRequest) -> np.ndarray:
     """``renderer.render`` (dualgrasp.sim.render.SceneRenderer) of one request."""
     return renderer.render(request.T_base_camera, frame_index=request.frame_index,
                            object_poses=request.object_poses, **request.extra)
+
+
+def gripper_marker_frames(scene, gripper_frames: Mapping[str, str]) -> Dict[str, str]:
+    """{side: its gripper's truth frame (``gripper_frames[side]``)} of every side that carries one
+    of the scene's (dualgrasp.sim.scene.Scene) gripper markers, in side order; {} for none."""
+    sides = {g.side for g in scene.gripper_markers}
+    return {side: gripper_frames[side] for side in sorted(sides)}
+
+
+def gripper_render_poses(frames: Mapping[str, str], true_poses: Mapping[str, np.ndarray],
+                         corrections: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+    """render's ``gripper_poses``: {side: ``C_side @ T_base_frame``} for each {side: frame} of
+    ``frames``, ``true_poses`` {frame: true T_base_frame (4, 4)} (the truth channel) and
+    ``corrections`` {side: C (4, 4)} (dualgrasp.sim.world.World.gripper_correction: a held
+    object's compliance moves the gripper, as it moves the camera)."""
+    return {side: np.asarray(corrections[side], float) @ np.asarray(true_poses[frame], float)
+            for side, frame in frames.items()}
 
 
 def camera_clock(errors_doc: Optional[Mapping], seed: int) -> RobotClock:

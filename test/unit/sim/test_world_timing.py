@@ -4,7 +4,7 @@ import pytest
 
 from dualgrasp.sim.errors import RobotClock, load_profile, rng_stream, sample_robot_errors
 from dualgrasp.sim.world_timing import (CAMERA_JITTER_STREAM, RenderRequest, WorldSchedule, camera_clock, camera_twist,
-                                        render_frame)
+                                        gripper_marker_frames, gripper_render_poses, render_frame)
 
 T0 = 1000.0
 
@@ -147,3 +147,51 @@ def test_camera_twist_is_the_velocity_in_the_camera_frame():
     np.testing.assert_allclose(twist[3:], w_cam, atol=1e-9)
     np.testing.assert_allclose(twist[:3], v_cam, atol=np.linalg.norm(v_cam) * np.linalg.norm(w_cam) * dt)
     assert not np.any(camera_twist(T_prev, T_prev, dt))
+
+
+def _scene(sides):
+    from types import SimpleNamespace
+    return SimpleNamespace(gripper_markers=[SimpleNamespace(side=s) for s in sides])
+
+
+FRAMES = {"left": "left_gripper", "right": "right_gripper_true"}
+
+
+def test_gripper_marker_frames_are_those_of_the_sides_that_carry_a_marker():
+    assert gripper_marker_frames(_scene([]), FRAMES) == {}
+    assert gripper_marker_frames(_scene(["right"]), FRAMES) == {"right": "right_gripper_true"}
+    assert list(gripper_marker_frames(_scene(["right", "left", "right"]), FRAMES).items()) == \
+        [("left", "left_gripper"), ("right", "right_gripper_true")]
+
+
+def test_gripper_render_poses_move_the_true_gripper_by_its_correction():
+    from scipy.spatial.transform import Rotation
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", [3.1, 0.1, -0.4]).as_matrix()
+    T[:3, 3] = [0.6, -0.1, 0.05]
+    C = np.eye(4)
+    C[:3, :3] = Rotation.from_euler("z", 0.01).as_matrix()
+    C[:3, 3] = [0.002, 0.0, -0.001]
+    out = gripper_render_poses({"right": "right_gripper_true"}, {"right_gripper_true": T, "other": np.eye(4)},
+                               {"right": C, "left": np.eye(4)})
+    assert list(out) == ["right"]
+    np.testing.assert_allclose(out["right"], C @ T, atol=1e-15)
+    np.testing.assert_allclose(gripper_render_poses({"right": "right_gripper_true"}, {"right_gripper_true": T},
+                                                    {"right": np.eye(4)})["right"], T, atol=0)
+    assert gripper_render_poses({}, {}, {}) == {}
+
+
+def test_render_frame_hands_the_gripper_poses_to_the_renderer():
+    """The keyword sim_world puts in the request is the renderer's: the tag is drawn."""
+    from dualgrasp.resources import package_file
+    from dualgrasp.sim.render import SceneRenderer
+    from dualgrasp.sim.scene import load_scene
+    scene = load_scene(package_file("config", "scenes", "arm_alignment.yaml"))
+    renderer = SceneRenderer(scene, supersample=1)
+    T_base_gripper = np.diag([1.0, -1.0, -1.0, 1.0])        # pointing down: the tag's face up
+    T_base_gripper[:3, 3] = [0.62, 0.19, -0.07]              # the tag about 0.25 m under the camera
+    T = scene.camera.T_base_camera
+    req = RenderRequest(T, {}, 1, T0, T0, extra={"gripper_poses": {"right": T_base_gripper}})
+    img = render_frame(renderer, req)
+    assert np.array_equal(img, renderer.render(T, frame_index=1, gripper_poses={"right": T_base_gripper}))
+    assert not np.array_equal(img, renderer.render(T, frame_index=1))
