@@ -56,6 +56,11 @@ def _hand_camera(path):
     return load_view_settings(path), load_hand_eye_settings(path)
 
 
+def _arm_alignment(path):
+    from dualgrasp.perception.arm_alignment import load_arm_alignment_settings
+    return load_arm_alignment_settings(path)
+
+
 def _perception(path):
     from dualgrasp.perception.selection import SelectionSettings
     from dualgrasp.perception.settings import PerceptionSettings
@@ -94,6 +99,7 @@ LOADERS = {
     "mock_profiles/*.yaml": _mock,  # a profile is laid over mock_baxter.yaml, as the launch file loads both
     "calibration_board.yaml": _board,
     "hand_camera_calibration.yaml": _hand_camera,
+    "arm_alignment.yaml": _arm_alignment,
     "perception.yaml": _perception,
     "markers.yaml": _markers,
     "depth_model.yaml": _depth_model,
