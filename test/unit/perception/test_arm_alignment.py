@@ -183,6 +183,18 @@ def test_uncertainty_matches_the_scatter():
     assert np.all(sd < 2.5 * scatter + 0.02), (scatter, sd)
 
 
+def test_robust_loss_bounds_an_outlier_corner():
+    """One corner 5 px off (a finger over it): the soft_l1 fit stays within 0.25 mm where a plain
+    least-squares fit moves 3x as far."""
+    views = _views()
+    c = views[4].corners_px.copy()
+    c[2] += [4.0, -3.0]
+    views[4] = aa.TagView(c, views[4].T_base_camera, views[4].T_base_gripper, CAMERA)
+    robust = _z_error_mm(_solve(views).T_seen_urdf)
+    plain = _z_error_mm(_solve(views, dataclasses.replace(SETTINGS, loss="linear")).T_seen_urdf)
+    assert robust < 0.25 and plain > 2.0 * robust, (robust, plain)
+
+
 def test_cross_check_agrees():
     result = _solve(_views())
     c = result.cross_check
