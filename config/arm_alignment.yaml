@@ -1,7 +1,7 @@
 # calibrate_arm_alignment: the right arm as the left hand camera sees it. A tag on the right gripper
 # is shown to the left hand camera at several poses; one least-squares fit gives the rigid correction
 # Z of the right arm (T_seen_urdf) and the tag's mount X on the gripper (T_gripper_tag)
-# (dualgrasp.perception.arm_alignment.ArmAlignmentSettings; ``views``: dualgrasp.robot.view_poses).
+# (dualgrasp.perception.arm_alignment.ArmAlignmentSettings; ``views``: dualgrasp.robot.presentation_poses).
 # This file is the home of every default below: a user's file may hold any part of it and is laid
 # over this one; unknown keys are refused with their dotted name.
 # Units: metres, radians, pixels; degrees and millimetres only where a name says so.
@@ -45,11 +45,17 @@ gates:                       # refuse to write an alignment when the data are po
                              # [mm]: a mount error beyond it is not a calibration residual, something is wrong
   max_correction_deg: 3.0    # largest rotation of the correction [deg] (same reason)
 
-views:                       # the right gripper's presentation poses under the camera (dualgrasp.robot.view_poses)
-  count: 15                  # number of views
-  max_yaw_deg: 45.0          # the gripper turned about its own z (the fingers' axis) up to +- this [deg]
-  max_tilt_deg: 20.0         # and tilted about its x and y up to +- this [deg]: rotations about several axes
-  height_range_m: [0.15, 0.35]  # the tag this far below the camera [m] (min, max): ~130-55 px tags
-  aim_spread_m: 0.08         # the tag up to this far off the optical axis in the table plane [m] (crosses the
+views:                       # the right gripper's presentations of its tag under the left camera, which holds
+                             # still at grasp.yaml plan.start_left (dualgrasp.robot.presentation_poses)
+  count: 15                  # number of presentations
+  center_offset_m: [0.0, -0.15]  # the middle of the tag positions, from the camera's foot point in the base xy
+                             # plane [m]: towards the right arm (-y), where its grasps are, and away from the left hand
+  aim_spread_m: 0.10         # the tag up to this far from that middle along base x and y [m] (it crosses the
                              # image: the correction's rotation needs a lever)
-  candidates: 400            # quasi-random candidate poses the N spread-out views are chosen from
+  height_range_m: [0.20, 0.45]  # the tag this far below the camera [m] (min, max; ~100-45 px tags at the start
+                             # pose): 0.20 keeps the right hand ~0.1 m below the left one; 0.45 reaches down
+                             # to the grasp heights of the lower tables
+  max_yaw_deg: 45.0          # the tag turned about its normal (the gripper about its fingers' axis) up to +- this [deg]
+  max_tilt_deg: 20.0         # and tilted about its own x and y up to +- this [deg]: rotations about several axes
+                             # tell the tag's mount from the correction (the 15 deg spread gate needs them)
+  candidates: 400            # quasi-random candidate poses the N spread-out ones are chosen from

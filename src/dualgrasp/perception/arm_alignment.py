@@ -433,6 +433,14 @@ class ArmAlignment:
         """{side: Z} (the form the controller's model takes: FK' = Z @ FK)."""
         return {self.side: self.T_seen_urdf.copy()}
 
+    def describe(self) -> str:
+        """One line for the logs: the correction at the views, its rotation, the fit's residual."""
+        sd = "" if self.uncertainty is None else (
+            f" (sd {self.uncertainty.correction_position_sd_mm:.2f} mm, "
+            f"{self.uncertainty.correction_angle_sd_deg:.3f} deg)")
+        return (f"{self.side} arm corrected by {self.correction_mm:.2f} mm at the views, {self.correction_deg:.3f} deg"
+                f"{sd}; {self.views} views, reprojection RMS {self.residuals.rms_px:.3f} px")
+
     def summary(self) -> dict:
         """Plain (YAML/JSON-ready) figures: mm, deg, px."""
         z_xyz, z_rpy = xyz_rpy_from_transform(self.T_seen_urdf)

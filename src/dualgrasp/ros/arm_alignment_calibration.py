@@ -50,8 +50,9 @@ __all__ = ["EXIT_REFUSED", "ALIGNED_SIDE", "tag_visibility", "camera_in_base", "
 EXIT_REFUSED = 2
 #: The arm whose gripper carries the tag (the one without a camera in the paper's method).
 ALIGNED_SIDE = "right"
-_QUIET_ZONE_SCALE = 1.5     # the tag's outline with its quiet zone, in black-square sizes (a 1-cell white
-                            # border of a tag36h11 is 10/8 = 1.25: a little more for the detector's margin)
+#: the tag's outline with its quiet zone, in black-square sizes (a 1-cell white border of a tag36h11 is
+#: 10/8 = 1.25: a little more for the detector's margin)
+_QUIET_ZONE_SCALE = 1.5
 
 
 def tag_visibility(camera: CameraModel, T_base_camera: np.ndarray, tag_size: float, margin_px: float,
@@ -116,7 +117,7 @@ def tag_views(captures: Sequence[Capture], T_hand_camera: np.ndarray, camera_for
     for i, c in enumerate(captures):
         view = detect_tag_view(c.image, camera_for(c), settings.tag.id, detector, camera_in_base(c, T_hand_camera),
                                c.frames[frame], name=f"view{i:02d}@{c.stamp:.3f}",
-                               border_margin_px=settings.estimation.border_margin_px)
+                               border_margin_px=settings.border_margin_px)
         if view is None:
             log("view %d: tag %d not found (or at the image edge): left out", i, settings.tag.id)
             continue
@@ -155,9 +156,9 @@ def run_live(model: RobotModel, settings: ArmAlignmentSettings, view_settings: P
     sleep(settle_s)
     first = capture(clock())
     T_base_camera = camera_in_base(first, T_hand_camera)
-    visible = tag_visibility(camera_for(first), T_base_camera, settings.tag.size, settings.estimation.border_margin_px)
-    poses = generate_presentation_poses(model, T_base_camera, settings.tag_in_gripper, view_settings, q_right_now,
-                                        visible, side=ALIGNED_SIDE)
+    visible = tag_visibility(camera_for(first), T_base_camera, settings.tag.size, settings.border_margin_px)
+    poses = generate_presentation_poses(model, T_base_camera, settings.T_gripper_tag_nominal, view_settings,
+                                        q_right_now, visible, side=ALIGNED_SIDE)
     log("camera at (%.3f, %.3f, %.3f) m in base; %d presentations of tag %d", *T_base_camera[:3, 3], len(poses),
         settings.tag.id)
     for i, p in enumerate(poses):
@@ -173,7 +174,8 @@ def run_live(model: RobotModel, settings: ArmAlignmentSettings, view_settings: P
         move_left(np.asarray(q_left_now, float))
     views = tag_views(captures, T_hand_camera, camera_for, settings, detector, log)
     try:
-        result = solve_arm_alignment(views, settings)
+        result = solve_arm_alignment(views, settings.tag.size, settings.T_gripper_tag_nominal, settings,
+                                     side=ALIGNED_SIDE)
     except AlignmentRefused as exc:
         log("arm alignment refused (%s): %s; nothing written", exc.reason.value, exc)
         return EXIT_REFUSED

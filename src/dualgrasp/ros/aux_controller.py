@@ -37,7 +37,8 @@ from dualgrasp.errors import ConfigError
 from dualgrasp.robot.client import Gripper, Limb, RobotEnable
 from dualgrasp.robot.end_effector import GripperConfig, load_gripper_config
 from dualgrasp.robot.spec import SIDES
-from dualgrasp.ros.bringup import PlanningModels, PreflightVerdict, check_flag, robot_bringup
+from dualgrasp.ros.bringup import (PlanningModels, PreflightVerdict, arm_alignment_corrections, check_flag,
+                                   robot_bringup)
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, BothArmsReader,
                                       HeartbeatPublisher, RobotStateWatch, RosClock, SecondsLimb, heartbeat_clock,
                                       motion_reply_msg, motion_request_from_msg, stream_pacer, subscribe_heartbeat)
@@ -81,7 +82,9 @@ class AuxControllerNode:
     def __init__(self, params: AuxControllerParams):
         s, side = params.settings, params.side
         log = node_logger(NAME)
-        models = PlanningModels(params.gripper, log)
+        # the hold watch's model: the main controller's (the same arm alignment), so both see one relative pose
+        models = PlanningModels(params.gripper, log,
+                                mount_corrections=arm_alignment_corrections(s.arm_alignment_file, log))
         models.check(tf_timeout=ROBOT_TIMEOUT_S)  # ToolFrameMismatch: refuse to start
         enable = RobotEnable(timeout=ROBOT_TIMEOUT_S)
         bringup = robot_bringup(enable, log)

@@ -9,6 +9,8 @@
   (a :class:`~dualgrasp.robot.client.RobotEnable`) and rospy's shutdown.
 - :class:`PreflightVerdict`: the latest verdict on ``dualgrasp/preflight`` (None before one), for
   :meth:`~dualgrasp.robot.bringup.RobotBringup.wait_for_preflight`.
+- :func:`arm_alignment_corrections`: the mount corrections of grasp.yaml's
+  ``controller.arm_alignment_file`` (calibrate_arm_alignment's), for PlanningModels and the IK service.
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ from dualgrasp.robot.messages import matrix_from_transform, strip_leading_slash
 from dualgrasp.robot.spec import ROBOT_DESCRIPTION_PARAM, SIDES
 from dualgrasp.ros.preflight import PREFLIGHT_TOPIC
 
-__all__ = ["TfLookup", "PlanningModels", "PreflightVerdict", "robot_bringup", "check_flag"]
+__all__ = ["TfLookup", "PlanningModels", "PreflightVerdict", "robot_bringup", "check_flag", "arm_alignment_corrections"]
 
 
 class TfLookup:
@@ -119,3 +121,20 @@ def check_flag(params, key: str, source: str) -> None:
     """
     if key in params and not isinstance(params[key], bool):
         raise ConfigError(f"{key} must be true or false, got {params[key]!r}", source=source, key=key)
+
+
+def arm_alignment_corrections(path: str, log) -> dict:
+    """{side: Z} of the arm alignment file at ``path`` (grasp.yaml ``controller.arm_alignment_file``;
+    '' = none: {}), logged; both controllers plan and watch with the same corrected model.
+
+    Raises:
+        ConfigError: an unreadable or malformed file (the controller refuses to start: planning
+            with a wrong correction, or silently without the one asked for, moves the arm wrong).
+    """
+    if not path:
+        return {}
+    from dualgrasp.perception.arm_alignment import load_arm_alignment
+
+    alignment = load_arm_alignment(path)
+    log.info("arm alignment %s (%s)", path, alignment.describe())
+    return alignment.corrections()

@@ -59,7 +59,8 @@ from dualgrasp.msg import GraspObjectAction, GraspObjectFeedback, GraspObjectRes
 from dualgrasp.robot.client import Gripper, IKClient, JointStateRecorder, Limb, RobotEnable
 from dualgrasp.robot.end_effector import GripperConfig, load_gripper_config
 from dualgrasp.robot.spec import SIDES
-from dualgrasp.ros.bringup import PlanningModels, PreflightVerdict, check_flag, robot_bringup
+from dualgrasp.ros.bringup import (PlanningModels, PreflightVerdict, arm_alignment_corrections, check_flag,
+                                   robot_bringup)
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, VERIFY_SERVICE,
                                       AuxServiceCaller, BothArmsReader, HeartbeatPublisher, RobotStateWatch, RosClock,
                                       SecondsLimb, VerifierCaller, first_heartbeat, heartbeat_clock, stream_pacer,
@@ -208,7 +209,8 @@ class MainControllerNode:
     def __init__(self, params: MainControllerParams):
         s = params.settings
         log = node_logger(NAME)
-        models = PlanningModels(params.gripper, log)
+        corrections = arm_alignment_corrections(s.arm_alignment_file, log)
+        models = PlanningModels(params.gripper, log, mount_corrections=corrections)
         models.check(tf_timeout=ROBOT_TIMEOUT_S)  # ToolFrameMismatch: refuse to start
         model = models.new()
         enable = RobotEnable(timeout=ROBOT_TIMEOUT_S)
@@ -225,7 +227,7 @@ class MainControllerNode:
         bringup.prepare_grippers({"left": gripper}, params.gripper.configure, ROBOT_TIMEOUT_S)
         if s.ik == "service":
             ik = service_ik_solver({side: IKClient(side, timeout=ROBOT_TIMEOUT_S) for side in SIDES},
-                                   models.tool_transforms(model))
+                                   models.tool_transforms(model), base_corrections=corrections)
         else:
             ik = local_ik_solver(model)
         robot_fault = RobotStateWatch(enable)

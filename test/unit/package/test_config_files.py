@@ -58,6 +58,8 @@ def _hand_camera(path):
 
 def _arm_alignment(path):
     from dualgrasp.perception.arm_alignment import load_arm_alignment_settings
+    from dualgrasp.robot.presentation_poses import load_presentation_settings
+    load_presentation_settings(path)
     return load_arm_alignment_settings(path)
 
 

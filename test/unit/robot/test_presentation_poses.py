@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from dualgrasp.errors import KinematicsError
+from dualgrasp.errors import ConfigError, KinematicsError
 from dualgrasp.robot.kinematics import load_urdf, pose_errors
 from dualgrasp.robot.presentation_poses import (PresentationSettings, generate_presentation_poses,
-                                                presented_tag_pose)
+                                                load_presentation_settings, presented_tag_pose)
 from dualgrasp.transforms import make_transform
 
 START_LEFT = np.array([-0.598, -1.320, -0.390, 1.445, 0.095, 1.464, -0.202])    # grasp.yaml plan.start_left
@@ -75,9 +75,8 @@ def test_presentations_are_ordered_for_short_moves(poses):
 
 def test_the_visibility_predicate_is_honoured(model, camera):
     left_half = lambda T: T[1, 3] > camera[1, 3] - 0.15   # noqa: E731 (only tags left of the middle offset)
-    poses = generate_presentation_poses(model, camera, X_NOMINAL, SETTINGS.__class__(**{**SETTINGS.__dict__,
-                                                                                      "count": 6}),
-                                        START_RIGHT, visible=left_half)
+    six = PresentationSettings(**{**SETTINGS.__dict__, "count": 6})
+    poses = generate_presentation_poses(model, camera, X_NOMINAL, six, START_RIGHT, visible=left_half)
     assert len(poses) == 6 and all(left_half(p.T_base_tag) for p in poses)
     with pytest.raises(KinematicsError, match="reachable and in view"):
         generate_presentation_poses(model, camera, X_NOMINAL, SETTINGS, START_RIGHT, visible=lambda T: False)
@@ -92,3 +91,15 @@ def test_the_visibility_predicate_is_honoured(model, camera):
 def test_bad_settings_are_refused(change, match):
     with pytest.raises(ValueError, match=match):
         PresentationSettings(**{**SETTINGS.__dict__, **change})
+
+
+def test_the_shipped_views_load_and_refuse_unknown_keys(tmp_path):
+    shipped = load_presentation_settings()
+    assert shipped.count == 15 and shipped.height_range_m == (0.20, 0.45)
+    assert load_presentation_settings(count=8).count == 8
+    f = tmp_path / "mine.yaml"
+    f.write_text("views:\n  count: 9\n  heigth_range_m: [0.2, 0.3]\n")
+    with pytest.raises(ConfigError, match="views.heigth_range_m"):
+        load_presentation_settings(f)
+    f.write_text("views:\n  count: 9\n")
+    assert load_presentation_settings(f).count == 9
