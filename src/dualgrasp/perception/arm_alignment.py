@@ -435,9 +435,9 @@ class ArmAlignment:
 
     def describe(self) -> str:
         """One line for the logs: the correction at the views, its rotation, the fit's residual."""
-        sd = "" if self.uncertainty is None else (
-            f" (sd {self.uncertainty.correction_position_sd_mm:.2f} mm, "
-            f"{self.uncertainty.correction_angle_sd_deg:.3f} deg)")
+        u = self.uncertainty
+        sd = "" if u is None else (f" (sd {float(np.linalg.norm(u.correction_position_sd_mm)):.2f} mm, "
+                                   f"{float(np.linalg.norm(u.correction_angle_sd_deg)):.3f} deg)")
         return (f"{self.side} arm corrected by {self.correction_mm:.2f} mm at the views, {self.correction_deg:.3f} deg"
                 f"{sd}; {self.views} views, reprojection RMS {self.residuals.rms_px:.3f} px")
 
