@@ -28,6 +28,7 @@
     <rosparam command="load" file="$(arg gripper_config)" ns="gripper"/>
     <param name="wait_for_preflight" value="$(arg wait_for_preflight)" type="bool"/>
     <param if="$(eval sync_mode != '')" name="controller/sync_mode" value="$(arg sync_mode)"/>
+    <param if="$(eval arm_alignment != '')" name="controller/arm_alignment_file" value="$(arg arm_alignment)"/>
   </node>
   <node pkg="dualgrasp" type="main_controller_node" name="main_controller" output="screen"
         launch-prefix="nice -n $(arg nice)" respawn="$(arg respawn)">
