@@ -42,7 +42,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -162,6 +162,9 @@ class GraspSequencer:
             raise ValueError("verification is enabled but no verifier was given")
         self.verification = verification
         self.verifier = verifier
+        #: {side: joint angles} the last motion that completed ended at, as commanded (None after a
+        #: failure, a stop or before any motion): the reference the arms rest at (see _start_angles)
+        self._commanded: Optional[Dict[str, np.ndarray]] = None
         self.executor = executor
         self.left = left
         self.right = right
@@ -263,8 +266,9 @@ class GraspSequencer:
             if limb.joint_state_age() > s.max_joint_state_age:
                 raise PlanError(f"joint states stale ({limb.joint_state_age():.2f} s): not planning on stale data")
         t0 = time.monotonic()
-        plan = plan_grasp(target, self.model, self.left.joint_positions(),
-                          self.right.joint_positions(), self.config, ik=self.ik, place_offset=request.place_offset)
+        q_left, q_right = self._start_angles()
+        plan = plan_grasp(target, self.model, q_left, q_right, self.config, ik=self.ik,
+                          place_offset=request.place_offset)
         self.log.info("planned %d phases, %.1f s of motion, in %.2f s", len(plan.phases), plan.duration,
                       time.monotonic() - t0)
         return plan, msg
@@ -367,6 +371,7 @@ class GraspSequencer:
                 return _Run(False, f"preempted before phase {phase.name} (arms stopped)", Failure.PREEMPTED)
             if feedback is not None:
                 feedback(phase.name, i, count)
+            self._commanded = None   # the arms leave the reference (and may stop anywhere)
             outcome = self.executor.run(phase)
             result.record(phase, outcome)
             if not outcome.success:
@@ -377,7 +382,26 @@ class GraspSequencer:
                 return _Run(False, outcome.reason + holding, outcome.failure, outcome.gripper_missed)
             self.log.info("phase %s done in %.2f s (start skew %.1f ms)", phase.name, outcome.duration,
                           1000 * outcome.start_skew)
+            self._commanded = {"left": np.array(phase.left[-1], float), "right": np.array(phase.right[-1], float)}
         return _Run(True)
+
+    def _start_angles(self) -> Tuple[np.ndarray, np.ndarray]:
+        """The joint angles a new plan starts from (and its return phase ends at): the angles the
+        last completed motion was commanded to end at, while both arms still stand within
+        ``start_position_tolerance`` of them; else the measured ones.
+
+        Why not always the measured angles: a loaded joint rests a steady-state error below its
+        command (gravity compensation is not exact: the sag of the servo's error, up to 0.5 deg per
+        joint on Baxter). A plan from the measured angles commands them again, so the arm sags
+        once more: the start pose creeps down by that error with every grasp (~1 mm of the left
+        camera per grasp in the simulated workcell under the ``baxter`` profile, until the targets
+        acquired at the first grasp no longer match the view)."""
+        measured = {"left": self.left.joint_positions(), "right": self.right.joint_positions()}
+        ref = self._commanded
+        if ref is not None and all(float(np.max(np.abs(measured[s] - ref[s]))) <= self.settings.start_position_tolerance
+                                   for s in ("left", "right")):
+            return ref["left"].copy(), ref["right"].copy()
+        return measured["left"], measured["right"]
 
     def _reset_selection(self) -> None:
         """The grasp used the selection (Eq. 11 is made once per grasp): start a new one."""

@@ -462,3 +462,51 @@ def test_the_heartbeat_status_names_the_task_also_between_phases(model, config):
     assert rig.seq.status().task == ""
     del rig.executor.status  # an executor without a status: idle, with the task
     assert rig.seq.status() == ControllerStatus()
+
+
+class SaggingLimb(FakeLimb):
+    """A loaded arm: it rests ``sag`` [rad] below where it was commanded (the encoders see it)."""
+
+    def __init__(self, *args, sag=0.0014, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.sag = np.array([0.0, sag, 0.0, 0.7 * sag, 0.0, 0.0, 0.0])
+
+    def joint_positions(self):
+        return super().joint_positions() + self.sag
+
+
+def test_consecutive_grasps_start_from_the_commanded_angles_not_the_sagged_ones(model, config):
+    """A plan from the measured angles would command the sag again: the start pose would creep down
+    by it with every grasp. The next plan starts where the last motion was commanded to end."""
+    rig = Rig(model, config)
+    rig.left = rig.seq.left = SaggingLimb("left", q=config.start_left, clock=rig.clock)
+    rig.right = rig.seq.right = SaggingLimb("right", q=config.start_right, clock=rig.clock)
+    rig.executor.left, rig.executor.right = rig.left, rig.right
+    first = rig.grasp()
+    assert first.success
+    n = len(rig.executor.phases)
+    # the first plan starts from what the encoders say (no motion was commanded yet)
+    np.testing.assert_allclose(rig.executor.phases[0].left[0], config.start_left + rig.left.sag, atol=1e-12)
+    end = {s: rig.executor.phases[-1].path(s)[-1] for s in ("left", "right")}
+    for _ in range(3):
+        rig.seq.on_targets(target_array(rig.clock.now()))
+        assert rig.grasp().success
+        second = rig.executor.phases[n:]
+        n = len(rig.executor.phases)
+        for side in ("left", "right"):
+            np.testing.assert_allclose(second[0].path(side)[0], end[side], atol=1e-12)   # no creep
+            np.testing.assert_allclose(second[-1].path(side)[-1], end[side], atol=1e-12)
+
+
+def test_after_a_failure_or_a_moved_arm_the_plan_starts_from_the_measured_angles(model, config):
+    rig = Rig(model, config, script={"lift": failed("tracking", Failure.TRACKING)})
+    assert not rig.grasp().success
+    rig2 = Rig(model, config)
+    assert rig2.grasp().success
+    rig2.left.q = rig2.left.q + 0.05          # someone moved the arm past start_position_tolerance
+    rig2.seq.on_targets(target_array(rig2.clock.now()))
+    n = len(rig2.executor.phases)
+    assert rig2.grasp().success
+    np.testing.assert_allclose(rig2.executor.phases[n].left[0], rig2.executor.phases[n - 1].left[-1] + 0.05,
+                               atol=1e-12)
+    assert rig.seq._start_angles()[0] is not None and np.allclose(rig.seq._start_angles()[0], rig.left.q)
