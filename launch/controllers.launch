@@ -9,7 +9,9 @@
      (restart a controller that died, default false: the fault rostests kill them),
      wait_for_preflight (false; true: both wait for the preflight's pass on dualgrasp/preflight before
      they touch the robot, as launch/dualgrasp.launch runs them), verify (true | false: the position
-     verification before the descent, improved mode only; '' = the config's verify/enabled).
+     verification before the descent, improved mode only; '' = the config's verify/enabled),
+     arm_alignment (calibrate_arm_alignment's file, given to both: the main plans and both watch the right
+     arm as the left hand camera sees it; '' = the config's controller/arm_alignment_file).
      Needs a Baxter (real or launch/mock_baxter.launch) and /dualgrasp/targets for grasps. -->
 <launch>
   <arg name="config" default="$(find dualgrasp)/config/grasp.yaml"/>

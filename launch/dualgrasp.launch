@@ -15,7 +15,9 @@
      sync_mode (stamp|delay), ik (local|service), control_nice (the controllers' niceness, 0;
      negative puts their streaming loops ahead of perception when the CPU is short, needs root),
      verify (true|false: the position verification before the descent, improved mode only; '' =
-     grasp.yaml's verify/enabled), rviz (false).
+     grasp.yaml's verify/enabled), arm_alignment (calibrate_arm_alignment's file: both controllers plan
+     the right arm as the left hand camera sees it; '' = grasp.yaml's controller/arm_alignment_file),
+     rviz (false).
      Run it against the robot's master (ROS_MASTER_URI=http://<robot>:11311, ROS_IP set), without
      robot_description.launch (the robot publishes its own URDF and tf). -->
 <launch>
@@ -38,6 +40,7 @@
   <arg name="ik" default="local"/>
   <arg name="control_nice" default="0"/>
   <arg name="verify" default=""/>
+  <arg name="arm_alignment" default=""/>
   <arg name="rviz" default="false"/>
 
   <include if="$(arg preflight)" file="$(find dualgrasp)/launch/preflight.launch">
@@ -66,6 +69,7 @@
     <arg name="wait_for_preflight" value="$(arg preflight)"/>
     <arg name="nice" value="$(arg control_nice)"/>
     <arg name="verify" value="$(arg verify)"/>
+    <arg name="arm_alignment" value="$(arg arm_alignment)"/>
   </include>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/dualgrasp.rviz"/>
