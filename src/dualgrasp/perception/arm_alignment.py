@@ -5,7 +5,8 @@ The left arm holds the hand camera at a view pose; the right arm presents a tag 
 gripper (:class:`TagSpec`, config/arm_alignment.yaml) under the camera at N poses. Each view
 (:class:`TagView`, :func:`detect_tag_view`) is the tag's 4 corners in the raw image with tf's
 ``T_base_camera`` (left chain + camera) and ``T_base_gripper`` (right chain, the URDF's) at the
-image stamp. The model of every view i is
+image stamp (:func:`tag_visibility`: whether the camera would see the whole tag at a pose). The
+model of every view i is
 
     T_camera_tag_i = inv(T_base_camera_i) @ Z @ T_base_gripper_i @ X
 
@@ -39,7 +40,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -59,9 +60,9 @@ from dualgrasp.validation import check_finite_array, check_non_negative, check_p
 
 __all__ = [
     "SETTINGS_FILE", "TagSpec", "ArmAlignmentSettings", "load_arm_alignment_settings", "TagView",
-    "detect_tag_view", "AlignmentRefusal", "AlignmentRefused", "AlignmentResiduals", "AlignmentUncertainty",
-    "CrossCheck", "ArmAlignment", "solve_arm_alignment", "correction_displacement_mm", "write_arm_alignment",
-    "load_arm_alignment", "transform_from_xyz_rpy", "xyz_rpy_from_transform",
+    "detect_tag_view", "tag_visibility", "AlignmentRefusal", "AlignmentRefused", "AlignmentResiduals",
+    "AlignmentUncertainty", "CrossCheck", "ArmAlignment", "solve_arm_alignment", "correction_displacement_mm",
+    "write_arm_alignment", "load_arm_alignment", "transform_from_xyz_rpy", "xyz_rpy_from_transform",
 ]
 
 #: The shipped file holding every default of this module.
@@ -275,6 +276,33 @@ def detect_tag_view(image, camera: CameraModel, tag_id: int, detector, T_base_ca
     if not np.all((c[:, 0] >= m) & (c[:, 1] >= m) & (c[:, 0] <= w - 1 - m) & (c[:, 1] <= h - 1 - m)):
         return None
     return TagView(c, T_base_camera, T_base_gripper, camera, name)
+
+
+#: The tag's outline with its quiet zone, in black-square sizes (a 1-cell white border of a tag36h11 is
+#: 10/8 = 1.25: a little more for the detector's margin)
+_QUIET_ZONE_SCALE = 1.5
+
+
+def tag_visibility(camera: CameraModel, T_base_camera: np.ndarray, tag_size: float, margin_px: float,
+                   min_depth_m: float = 0.05) -> Callable[[np.ndarray], bool]:
+    """``T_base_tag -> bool``: the tag's outline (its quiet zone included) projects inside the image
+    with ``margin_px`` to spare, at least ``min_depth_m`` in front of the camera, and its face turns
+    towards the camera (a tag seen from behind, or edge-on past 70 deg, does not count)."""
+    T_camera_base = invert_transform(T_base_camera)
+    half = 0.5 * _QUIET_ZONE_SCALE * float(tag_size)
+    outline = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
+
+    def visible(T_base_tag) -> bool:
+        T = T_camera_base @ np.asarray(T_base_tag, float)
+        points = outline @ T[:3, :3].T + T[:3, 3]
+        if np.any(points[:, 2] < min_depth_m):
+            return False
+        facing = -float(T[:3, 2] @ (T[:3, 3] / np.linalg.norm(T[:3, 3])))   # cos(normal, towards the camera)
+        if facing < np.cos(np.radians(70.0)):
+            return False
+        return bool(np.all(camera.in_image(camera.project(points), margin=margin_px)))
+
+    return visible
 
 
 # ============================================================================ refusals

@@ -10,8 +10,8 @@ Why: the two arms' URDF mounts are each measured to about a millimetre and a few
 degree; over the 0.3 m between the grippers that is 3-4 mm of grasp strain, and the left camera,
 riding on the left arm, cannot see the right arm's share. The tag on the right gripper lets it.
 
-- :func:`tag_visibility`: whether the camera would see the whole tag (with its quiet zone) at a
-  pose: the presentation poses keep to it.
+- :func:`~dualgrasp.perception.arm_alignment.tag_visibility` (re-exported here): whether the camera
+  would see the whole tag (with its quiet zone) at a pose: the presentation poses keep to it.
 - :func:`camera_in_base`: the camera's pose from tf's hand pose and the camera mount (the hand
   camera calibration's when given: the same the perception nodes use, so the correction is
   relative to the camera the targets are measured with).
@@ -35,14 +35,13 @@ from typing import Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from dualgrasp.perception.arm_alignment import (AlignmentRefused, ArmAlignmentSettings, TagView, detect_tag_view,
-                                                solve_arm_alignment, write_arm_alignment)
+                                                solve_arm_alignment, tag_visibility, write_arm_alignment)
 from dualgrasp.perception.camera import CameraModel
 from dualgrasp.perception.hand_eye import load_camera_calibration
 from dualgrasp.robot.kinematics import RobotModel
 from dualgrasp.robot.presentation_poses import PresentationPose, PresentationSettings, generate_presentation_poses
 from dualgrasp.robot.spec import gripper_frame
 from dualgrasp.ros.hand_camera_calibration import Capture, CaptureSession, nominal_camera_in_hand
-from dualgrasp.transforms import invert_transform
 
 __all__ = ["EXIT_REFUSED", "ALIGNED_SIDE", "tag_visibility", "camera_in_base", "camera_setup", "tag_views", "run_live"]
 
@@ -50,31 +49,6 @@ __all__ = ["EXIT_REFUSED", "ALIGNED_SIDE", "tag_visibility", "camera_in_base", "
 EXIT_REFUSED = 2
 #: The arm whose gripper carries the tag (the one without a camera in the paper's method).
 ALIGNED_SIDE = "right"
-#: the tag's outline with its quiet zone, in black-square sizes (a 1-cell white border of a tag36h11 is
-#: 10/8 = 1.25: a little more for the detector's margin)
-_QUIET_ZONE_SCALE = 1.5
-
-
-def tag_visibility(camera: CameraModel, T_base_camera: np.ndarray, tag_size: float, margin_px: float,
-                   min_depth_m: float = 0.05) -> Callable[[np.ndarray], bool]:
-    """``T_base_tag -> bool``: the tag's outline (its quiet zone included) projects inside the image
-    with ``margin_px`` to spare, at least ``min_depth_m`` in front of the camera, and its face turns
-    towards the camera (a tag seen from behind, or edge-on past 70 deg, does not count)."""
-    T_camera_base = invert_transform(T_base_camera)
-    half = 0.5 * _QUIET_ZONE_SCALE * float(tag_size)
-    outline = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
-
-    def visible(T_base_tag) -> bool:
-        T = T_camera_base @ np.asarray(T_base_tag, float)
-        points = outline @ T[:3, :3].T + T[:3, 3]
-        if np.any(points[:, 2] < min_depth_m):
-            return False
-        facing = -float(T[:3, 2] @ (T[:3, 3] / np.linalg.norm(T[:3, 3])))   # cos(normal, towards the camera)
-        if facing < np.cos(np.radians(70.0)):
-            return False
-        return bool(np.all(camera.in_image(camera.project(points), margin=margin_px)))
-
-    return visible
 
 
 def camera_in_base(capture: Capture, T_hand_camera: np.ndarray) -> np.ndarray:
