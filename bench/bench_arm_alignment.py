@@ -299,9 +299,87 @@ def write_markdown(rows, ablation, path, views, wall_s, argv):
                          f"| {s(a['undistorted']['after'])} | {s(a['floor'])} "
                          f"| {a['undistorted']['z_error']['mm']:.2f} / "
                          f"{a['undistorted']['z_error']['deg']:.3f} | {a['undistorted']['rms_px']:.3f} |")
+    lines += _notes(rows, ablation)
     lines += ["", "## Command", "", "    " + " ".join(["/usr/bin/python3", "bench/bench_arm_alignment.py"] + argv),
               "", f"Wall time {wall_s / 60:.1f} min on the shared 2-core machine (nice 19)."]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _notes(rows, ablation):
+    """What the figures say (the numbers from the rows)."""
+    baxter = [r for r in rows if r["profile"] == "baxter"]
+    ideal = [r for r in rows if r["profile"] == "ideal"]
+    k = f"raw {TARGET_VIEWS}"
+    if not baxter or not any(k in r["fits"] for r in baxter):
+        return []
+    abl = {a["errors"]: a for a in ablation}
+    z_mm = med([r["fits"][k]["z_error"]["mm"] for r in baxter])
+    z_deg = med([r["fits"][k]["z_error"]["deg"] for r in baxter])
+    sd_mm = med([r["fits"][k]["sd_mm"] for r in baxter])
+    sd_deg = med([r["fits"][k]["sd_deg"] for r in baxter])
+    rms = med([r["fits"][k]["rms_px"] for r in baxter])
+    worse = [f"{r['seed']} ({r['before']['strain_abs_max']:.2f} -> {r['fits'][k]['after']['strain_abs_max']:.2f} mm)"
+             for r in baxter if r["fits"][k]["after"]["strain_abs_max"] > r["before"]["strain_abs_max"]]
+    flipped = [str(r["seed"]) for r in baxter if r["before"]["strain_med"] * r["fits"][k]["after"]["strain_med"] < 0]
+    passing = [n for n in sorted({int(key.split()[-1]) for r in baxter for key in r["fits"] if key.startswith("raw")})
+               if all(r["fits"][f"raw {n}"]["gates"] == "pass" for r in baxter)]
+    moved = f"pre-grasp view, raw {TARGET_VIEWS}"
+    refused = sum(1 for r in baxter if moved in r["fits"] and r["fits"][moved]["gates"] != "pass")
+    out = ["", "## Notes", "",
+           "- **The alignment fits what it sees, but not what the grasps need.** Its Z is the right arm as the left "
+           "camera sees it FROM THE VIEW POSE (grasp.yaml start_left: the camera ~0.44 m up, 0.18-0.58 m above the "
+           "cameras of the pre-grasp poses the targets are seen from). The left chain's own error (through its "
+           "joint zeros) is different at the pre-grasp poses, and Z carries the view pose's share to the grasps: "
+           f"at 15 views Z is {z_mm:.2f} mm / {z_deg:.3f} deg (median) from the floor's Z"
+           + (f"; the signed strain changes sign (over-corrected) for seed(s) {', '.join(flipped)}." if flipped
+              else ".")]
+    if abl:
+        def s(name, part="undistorted"):
+            a = abl.get(name)
+            if a is None:
+                return "-"
+            return f"{a['before']['strain_abs_med']:.2f} -> {a[part]['after']['strain_abs_med']:.2f}"
+        out.append(
+            "- The error sources (seed " + str(ablation[0].get("seed", 0)) + ", perfect hand camera calibration): with "
+            f"the mount errors alone the alignment removes the strain ({s('mounts only')} mm, the spec's rigid "
+            f"model holds); the sag costs nothing beyond the floor ({s('mounts + sag')} mm, = floor); the RIGHT "
+            f"arm's joint zeros little ({s('mounts + right joint zeros')} mm); the LEFT arm's joint zeros (0.1 deg "
+            f"sd) spoil it: {s('mounts + left joint zeros')} mm with a fit that is rigid at the view pose (RMS "
+            f"{abl.get('mounts + left joint zeros', {}).get('undistorted', {}).get('rms_px', math.nan):.3f} px); "
+            f"joint zeros without mount errors: {s('joint zeros only')} mm, the alignment makes it worse.")
+    out += [
+        "- **Moving the view pose** to a left pre-grasp pose (the middle geometry's, table d3, x 0.62; tags 0.15-0.26 "
+        "m below the camera) brings Z nearer the floor's and meets the target more often (Targets above): the "
+        "calibration should look from where the targets are seen, or the left arm's joint zeros be calibrated. "
+        "(A simulation check: no collision model; the right hand comes within ~0.15 m of the left camera"
+        + (f"; the shipped gates refuse {refused} seed(s) there (RMS above 1.5 px: closer tags show the non-rigid "
+           "errors in more pixels)" if refused else "") + ".)",
+        f"- **The fit's own figures do not see it**: RMS {rms:.3f} px (gate 1.5 px) and sd {sd_mm:.3f} mm / "
+        f"{sd_deg:.4f} deg (median, 15 views) against a Z error of {z_mm:.2f} mm / {z_deg:.3f} deg: the sd covers "
+        "the corner noise only; the shipped gates pass every seed at "
+        + (", ".join(map(str, passing)) if passing else "no") + " views.",
+        "- **Raw-image corners are biased**: on the `ideal` robot the shipped procedure leaves "
+        + (f"{med([r['fits']['raw 10']['after']['strain_abs_med'] for r in ideal if 'raw 10' in r['fits']]):.2f} mm "
+           f"of strain at 10 views and {med([r['fits'][k]['after']['strain_abs_med'] for r in ideal]):.2f} at 15 "
+           if ideal else "")
+        + "(the detectors fit straight edges; the hand camera's distortion curves them: measured once on `ideal` seed "
+        "0, near tags off the image centre had corners 0.15-0.4 px off their projected truth, 0.02 px at the "
+        "centre); corners found in the image undistorted by the calibrated camera (as the hand camera "
+        "calibration's `undistorted_redetections`) bring it to ~0.01 "
+        "mm and the RMS from ~0.1 to 0.02 px. Under `baxter` the kinematic mismatch above dominates, so the change "
+        "matters little there. detect_tag_view could take the camera and search the undistorted image.",
+    ]
+    if worse:
+        out.append("- The alignment made the worst strain worse for seed(s) " + ", ".join(worse)
+                   + ": the view pose's Z brings its own error to the grasps.")
+    big = max(baxter, key=lambda r: r["before"]["right_max"])
+    b, a = big["before"], big["fits"][k]["after"]
+    out.append(f"- The right tip error before is large on some robots (seed {big['seed']}: {b['right_med']:.1f} mm "
+               f"median, {b['right_max']:.1f} worst, while its |strain| is {b['strain_abs_med']:.1f} / "
+               f"{b['strain_abs_max']:.1f} mm: mostly across the bar, where the grasp forgives it): the left "
+               f"camera's pose error through its mount and joint zeros; the alignment brings it to "
+               f"{a['right_med']:.1f} / {a['right_max']:.1f} mm.")
+    return out
 
 
 def main(argv=None):
