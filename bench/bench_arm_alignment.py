@@ -8,8 +8,9 @@ floor's Z; the fit's RMS and sd; the shipped gates' verdict. Writes bench/result
 
 Per robot: the hand camera calibration first (15 views, shipped settings), then one alignment
 session of max(--views) presentations; the n-view set is the presentations of rank < n. Each set
-is fitted twice: on the corners detect_tag_view finds in the raw image (the shipped procedure) and
-on corners found in the image undistorted by the calibrated camera. For ``baxter`` at 15 views also
+is fitted twice: on the corners found in the image undistorted by the calibrated camera (the
+shipped procedure, config/arm_alignment.yaml estimation.undistorted_detection: true) and on the
+corners detect_tag_view finds in the raw image (undistorted_detection: false). For ``baxter`` at 15 views also
 the view pose moved from the start pose to the middle geometry's left pre-grasp pose; and for seed
 0 the shares of the error sources (perfect camera calibration).
 
@@ -249,9 +250,10 @@ def write_markdown(rows, ablation, path, views, wall_s, argv):
         if not sel:
             continue
         lines += [f"## `{profile}`", ""]
-        lines += _table(sel, views, "raw", "Shipped procedure (corners of detect_tag_view in the raw image)")
-        lines += _table(sel, views, "undistorted", "Corners found in the image undistorted by the calibrated camera "
-                        "(mapped back through its distortion; as the hand camera calibration's redetections)")
+        lines += _table(sel, views, "undistorted", "Shipped procedure: corners found in the image undistorted by the "
+                        "calibrated camera (mapped back through its distortion; as the hand camera calibration's "
+                        "redetections; config/arm_alignment.yaml estimation.undistorted_detection: true)")
+        lines += _table(sel, views, "raw", "Corners of detect_tag_view in the raw image (undistorted_detection: false)")
         if profile == "baxter":
             key = f"pre-grasp view, raw {TARGET_VIEWS}"
             if any(key in r["fits"] for r in sel):
@@ -261,8 +263,8 @@ def write_markdown(rows, ablation, path, views, wall_s, argv):
                 lines += _table(sel, [TARGET_VIEWS], "pre-grasp view, undistorted",
                                 "Same view pose, undistorted corners")
     lines += ["## Targets (`baxter`, 15 views: |strain| median <= 1.5 mm and max < 4 mm, the judge's pad limit)", ""]
-    for key, label in ((f"raw {TARGET_VIEWS}", "shipped procedure"),
-                       (f"undistorted {TARGET_VIEWS}", "undistorted corners"),
+    for key, label in ((f"undistorted {TARGET_VIEWS}", "shipped procedure (undistorted corners)"),
+                       (f"raw {TARGET_VIEWS}", "raw-image corners"),
                        (f"pre-grasp view, raw {TARGET_VIEWS}", "view pose at a pre-grasp, raw corners"),
                        (f"pre-grasp view, undistorted {TARGET_VIEWS}", "view pose at a pre-grasp, undistorted")):
         if any(key in r["fits"] for r in baxter):

@@ -28,6 +28,10 @@ estimation:
                              # 5-15 from the nominal guess)
   border_margin_px: 5.0      # a view whose tag has a corner this close to the image edge is left out [px]
                              # (a tag cut by the edge gets a corner off its true place)
+  undistorted_detection: true  # find the tag's corners in the image undistorted by the camera model, then map
+                             # them back through its distortion: the detector fits straight edges, which a
+                             # distorted image does not have; on the raw image, tags off the image centre
+                             # had corners 0.15-0.4 px off (bench/results/arm_alignment.md)
   cross_check: true          # also solve with cv2.calibrateRobotWorldHandEye (SHAH) from per-view PnP and
                              # report its difference (the fit does not depend on it)
 

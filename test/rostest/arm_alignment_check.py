@@ -19,10 +19,12 @@ checks the file the tool wrote:
 - the tag's mount in the gripper: within :data:`X_TOL_MM` / :data:`X_TOL_DEG` of the scene's truth;
 - the file loads (dualgrasp.perception.arm_alignment.load_arm_alignment, what main_controller reads).
 
-Tolerances: the tag's corners land within ~0.02 px of the truth in the renderer and the detector
-adds ~0.1 px; 10 views of a 50 mm tag at 0.20-0.45 m then fix Z to a few tenths of a millimetre
-(test/unit/perception/test_arm_alignment.py: synthetic views with 0.1 px noise); the tolerances
-leave twice that. The figures are printed (``arm_alignment: ...``).
+Tolerances: the tag's corners land within ~0.02 px of the truth in the renderer (0.034 px worst,
+test/unit/sim/test_render.py); found in the undistorted image (the shipped
+``estimation.undistorted_detection``) they give a reprojection RMS of 0.02 px, and this run recovers Z
+to 0.014 mm / 0.0012 deg and the mount to < 0.01 mm / 0.005 deg (on the raw image: 0.40 mm / 0.044
+deg, 0.08 mm / 0.06 deg). The tolerances are 10x the undistorted figures and below the raw-image
+ones, so the test also guards the undistorted detection. The figures are printed (``arm_alignment: ...``).
 """
 import math
 import os
@@ -46,8 +48,8 @@ from dualgrasp.ros.truth import TruthBuffer
 from dualgrasp.sim.scene import load_scene
 from dualgrasp.transforms import invert_transform
 
-Z_TOL_MM, Z_TOL_DEG = 0.6, 0.06      # the correction at the grasp region's points [mm], its rotation [deg]
-X_TOL_MM, X_TOL_DEG = 1.5, 0.5       # the tag's mount on the gripper [mm], [deg]
+Z_TOL_MM, Z_TOL_DEG = 0.2, 0.02      # the correction at the grasp region's points [mm], its rotation [deg]
+X_TOL_MM, X_TOL_DEG = 0.5, 0.2       # the tag's mount on the gripper [mm], [deg]
 MIN_INJECTED_MM = 2.0                # the injected correction moves the grasp region's points at least this
 TOOL_TIMEOUT_S = 240.0               # wall seconds for the whole tool run
 #: points of the right arm's workspace where Z is compared: the Table 1 grasp region (base, m)

@@ -60,7 +60,8 @@ from dualgrasp.validation import check_finite_array, check_non_negative, check_p
 
 __all__ = [
     "SETTINGS_FILE", "TagSpec", "ArmAlignmentSettings", "load_arm_alignment_settings", "TagView",
-    "detect_tag_view", "tag_visibility", "AlignmentRefusal", "AlignmentRefused", "AlignmentResiduals",
+    "detect_tag_view", "detect_tag_view_undistorted", "undistort_maps",
+    "tag_visibility", "AlignmentRefusal", "AlignmentRefused", "AlignmentResiduals",
     "AlignmentUncertainty", "CrossCheck", "ArmAlignment", "solve_arm_alignment", "correction_displacement_mm",
     "write_arm_alignment", "load_arm_alignment", "transform_from_xyz_rpy", "xyz_rpy_from_transform",
 ]
@@ -68,7 +69,7 @@ __all__ = [
 #: The shipped file holding every default of this module.
 SETTINGS_FILE = "arm_alignment.yaml"
 _FILE_SECTIONS = ("tag", "tag_in_gripper", "estimation", "gates", "views")   # "views": robot.view_poses
-_ESTIMATION_KEYS = ("loss", "f_scale_px", "max_iterations", "border_margin_px", "cross_check")
+_ESTIMATION_KEYS = ("loss", "f_scale_px", "max_iterations", "border_margin_px", "undistorted_detection", "cross_check")
 _GATE_KEYS = ("min_views", "min_rotation_spread_deg", "max_reprojection_rms_px", "max_correction_mm",
               "max_correction_deg")
 _LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
@@ -175,6 +176,7 @@ class ArmAlignmentSettings:
     f_scale_px: float
     max_iterations: int
     border_margin_px: float
+    undistorted_detection: bool
     cross_check: bool
     min_views: int
     min_rotation_spread_deg: float
@@ -194,8 +196,9 @@ class ArmAlignmentSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        if not isinstance(self.cross_check, bool):
-            raise ValueError(f"cross_check must be true or false, got {self.cross_check!r}")
+        for name in ("cross_check", "undistorted_detection"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         check_non_negative(self.border_margin_px, "border_margin_px")
         check_non_negative(self.min_rotation_spread_deg, "min_rotation_spread_deg")
         for name in ("max_reprojection_rms_px", "max_correction_mm", "max_correction_deg"):
@@ -274,6 +277,34 @@ def detect_tag_view(image, camera: CameraModel, tag_id: int, detector, T_base_ca
     m = float(check_non_negative(border_margin_px, "border_margin_px"))
     h, w = image.shape[:2]
     if not np.all((c[:, 0] >= m) & (c[:, 1] >= m) & (c[:, 0] <= w - 1 - m) & (c[:, 1] <= h - 1 - m)):
+        return None
+    return TagView(c, T_base_camera, T_base_gripper, camera, name)
+
+
+def undistort_maps(camera: CameraModel):
+    """cv2.initUndistortRectifyMap's (mx, my) of ``camera`` onto itself without distortion (same K)."""
+    return cv2.initUndistortRectifyMap(camera.K, camera.D, None, camera.K, (camera.width, camera.height),
+                                       cv2.CV_32FC1)
+
+
+def detect_tag_view_undistorted(image, camera: CameraModel, tag_id: int, detector, T_base_camera, T_base_gripper,
+                                name: str = "", border_margin_px: float = 0.0, maps=None) -> Optional[TagView]:
+    """:func:`detect_tag_view` on ``image`` undistorted by
+    ``camera`` (same K), the corners mapped back through its distortion (raw pixels, as the solver
+    wants): the detectors fit straight edges, which a distorted image does not have (the hand camera
+    calibration's ``undistorted_redetections`` does the same). ``maps``: cv2.initUndistortRectifyMap's
+    (mx, my) for ``camera`` (computed when None)."""
+    if maps is None:
+        maps = undistort_maps(camera)
+    flat = cv2.remap(image, maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    pinhole = CameraModel(camera.K, np.zeros(5), camera.width, camera.height)
+    view = detect_tag_view(flat, pinhole, tag_id, detector, T_base_camera, T_base_gripper, name)
+    if view is None:
+        return None
+    c = camera.distort_pixels(view.corners_px)
+    m = float(border_margin_px)
+    if not np.all((c[:, 0] >= m) & (c[:, 1] >= m) & (c[:, 0] <= camera.width - 1 - m)
+                  & (c[:, 1] <= camera.height - 1 - m)):
         return None
     return TagView(c, T_base_camera, T_base_gripper, camera, name)
 

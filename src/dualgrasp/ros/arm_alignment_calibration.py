@@ -35,7 +35,8 @@ from typing import Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from dualgrasp.perception.arm_alignment import (AlignmentRefused, ArmAlignmentSettings, TagView, detect_tag_view,
-                                                solve_arm_alignment, tag_visibility, write_arm_alignment)
+                                                detect_tag_view_undistorted, solve_arm_alignment, tag_visibility,
+                                                undistort_maps, write_arm_alignment)
 from dualgrasp.perception.camera import CameraModel
 from dualgrasp.perception.hand_eye import load_camera_calibration
 from dualgrasp.robot.kinematics import RobotModel
@@ -87,11 +88,17 @@ def tag_views(captures: Sequence[Capture], T_hand_camera: np.ndarray, camera_for
     """The tag's corners in each capture, with the camera and gripper poses tf gave at its stamp;
     a capture without the tag (or with a corner at the image edge) is left out with a log line."""
     frame = gripper_frame(ALIGNED_SIDE)
-    views = []
+    views, maps = [], {}
     for i, c in enumerate(captures):
-        view = detect_tag_view(c.image, camera_for(c), settings.tag.id, detector, camera_in_base(c, T_hand_camera),
-                               c.frames[frame], name=f"view{i:02d}@{c.stamp:.3f}",
-                               border_margin_px=settings.border_margin_px)
+        camera = camera_for(c)
+        args = (c.image, camera, settings.tag.id, detector, camera_in_base(c, T_hand_camera), c.frames[frame])
+        kw = dict(name=f"view{i:02d}@{c.stamp:.3f}", border_margin_px=settings.border_margin_px)
+        if settings.undistorted_detection:
+            key = (camera.K.tobytes(), camera.D.tobytes(), camera.width, camera.height)
+            maps.setdefault(key, undistort_maps(camera))
+            view = detect_tag_view_undistorted(*args, maps=maps[key], **kw)
+        else:
+            view = detect_tag_view(*args, **kw)
         if view is None:
             log("view %d: tag %d not found (or at the image edge): left out", i, settings.tag.id)
             continue

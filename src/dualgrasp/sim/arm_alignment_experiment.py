@@ -62,8 +62,9 @@ from dualgrasp.control.plan import gripper_down_rotation
 from dualgrasp.control.settings import load_grasp_config
 from dualgrasp.errors import KinematicsError
 from dualgrasp.perception.arm_alignment import (AlignmentRefused, ArmAlignment, ArmAlignmentSettings, TagView,
-                                                detect_tag_view, load_arm_alignment_settings, solve_arm_alignment,
-                                                tag_visibility)
+                                                detect_tag_view, detect_tag_view_undistorted,
+                                                load_arm_alignment_settings, solve_arm_alignment, tag_visibility,
+                                                undistort_maps)
 from dualgrasp.perception.camera import CameraModel
 from dualgrasp.perception.hand_eye import load_hand_eye_settings, pose_error
 from dualgrasp.perception.markers import make_detector
@@ -77,7 +78,7 @@ from dualgrasp.transforms import invert_transform, make_transform
 
 __all__ = ["ALIGNMENT_SCENE", "TABLE1_SCENES", "GRASP_CENTRES_X", "BAR_CENTRE_Y", "RIB_Y", "BAR_HEIGHT_M",
            "HandCamera", "calibrate_hand_camera_for", "perfect_hand_camera", "robot_with_errors", "settle",
-           "AlignmentSession", "simulate_alignment_session", "detect_tag_view_undistorted", "GraspGeometry",
+           "AlignmentSession", "simulate_alignment_session", "GraspGeometry",
            "grasp_geometries", "GraspFigures", "GraspBench", "fit_rigid_points", "correction_difference",
            "AlignmentRun", "run_alignment", "floor_run", "pre_grasp_view_pose"]
 
@@ -205,29 +206,6 @@ class AlignmentSession:
         return [v for p, v in zip(self.poses, views) if p.rank < int(n_views) and v is not None]
 
 
-def detect_tag_view_undistorted(image, camera: CameraModel, tag_id: int, detector, T_base_camera, T_base_gripper,
-                                name: str = "", border_margin_px: float = 0.0, maps=None) -> Optional[TagView]:
-    """:func:`~dualgrasp.perception.arm_alignment.detect_tag_view` on ``image`` undistorted by
-    ``camera`` (same K), the corners mapped back through its distortion (raw pixels, as the solver
-    wants): the detectors fit straight edges, which a distorted image does not have (the hand camera
-    calibration's ``undistorted_redetections`` does the same). ``maps``: cv2.initUndistortRectifyMap's
-    (mx, my) for ``camera`` (computed when None)."""
-    if maps is None:
-        maps = cv2.initUndistortRectifyMap(camera.K, camera.D, None, camera.K, (camera.width, camera.height),
-                                           cv2.CV_32FC1)
-    flat = cv2.remap(image, maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    pinhole = CameraModel(camera.K, np.zeros(5), camera.width, camera.height)
-    view = detect_tag_view(flat, pinhole, tag_id, detector, T_base_camera, T_base_gripper, name)
-    if view is None:
-        return None
-    c = camera.distort_pixels(view.corners_px)
-    m = float(border_margin_px)
-    if not np.all((c[:, 0] >= m) & (c[:, 1] >= m) & (c[:, 0] <= camera.width - 1 - m)
-                  & (c[:, 1] <= camera.height - 1 - m)):
-        return None
-    return TagView(c, T_base_camera, T_base_gripper, camera, name)
-
-
 def simulate_alignment_session(profile: str, seed: int, n_views: int = 25, camera: Optional[HandCamera] = None,
                                robot: Optional[TrueRobot] = None, settings: Optional[ArmAlignmentSettings] = None,
                                nominal: Optional[RobotModel] = None, supersample: int = 4,
@@ -265,7 +243,7 @@ def simulate_alignment_session(profile: str, seed: int, n_views: int = 25, camer
     renderer = SceneRenderer(scene, supersample=supersample)
     detector = make_detector(settings.tag.detector_config())
     cam = camera.camera
-    maps = cv2.initUndistortRectifyMap(cam.K, cam.D, None, cam.K, (cam.width, cam.height), cv2.CV_32FC1)
+    maps = undistort_maps(cam)
     views, flat_views = [], []
     for i, p in enumerate(poses):
         q = settle(robot, "right", p.q)
