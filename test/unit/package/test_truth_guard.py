@@ -33,6 +33,7 @@ ALLOWED = {
     "ros.truth", "ros.mock_baxter", "ros.sim_world",              # the mock, the world node and their channel
     "ros.trial_runner",    # the trial harness: grasp-point errors against the truth, the judge's verdict
     "sim.hand_eye_experiment",  # the simulated calibration bench: renders the true camera, scores against it
+    "sim.arm_alignment_experiment",  # the arm alignment bench: renders the true arms, judges the grasp by them
     "sim.faults", "ros.fault_workcell",  # the fault campaign's judge (invariants from the true grippers and bar)
     "ros.fault_campaign",  # the fault campaign's harness (injects faults, asks that judge)
     "script:mock_baxter_node", "script:sim_world_node",
