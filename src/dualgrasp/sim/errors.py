@@ -46,7 +46,7 @@ from scipy.spatial.transform import Rotation
 from dualgrasp.config import check_keys, deep_merge, load_yaml, shipped_config_path
 from dualgrasp.errors import ConfigError
 from dualgrasp.robot.kinematics import RobotModel
-from dualgrasp.robot.spec import GRIPPER_DEAD_ZONE_PCT, SIDES, arm_joint_names, check_side
+from dualgrasp.robot.spec import GRIPPER_DEAD_ZONE_PCT, SIDES, arm_joint_names, arm_mount_joint, check_side
 from dualgrasp.sim.scene import AutoExposure
 from dualgrasp.transforms import make_transform
 from dualgrasp.validation import check_finite_array, check_finite_scalar, check_non_negative, check_positive
@@ -477,7 +477,7 @@ def true_robot_model(nominal: RobotModel, sample: RobotErrorSample) -> RobotMode
     for j in nominal.joints:
         origin = j.origin
         for side in SIDES:
-            if j.name == f"{side}_torso_arm_mount":
+            if j.name == arm_mount_joint(side):
                 xyz = origin[:3, 3] + sample.mount_xyz_m[side]
                 rpy = Rotation.from_matrix(origin[:3, :3]).as_euler("xyz") + sample.mount_rpy_rad[side]
                 origin = make_transform(Rotation.from_euler("xyz", rpy).as_matrix(), xyz)
