@@ -39,7 +39,7 @@ from scipy.stats import qmc
 from dualgrasp.config import check_keys, dataclass_from_mapping, deep_merge, load_yaml, section, shipped_config
 from dualgrasp.errors import KinematicsError
 from dualgrasp.robot.kinematics import RobotModel
-from dualgrasp.robot.view_poses import joint_tour, select_spread
+from dualgrasp.robot.view_poses import check_selection_counts, joint_tour, select_spread
 from dualgrasp.transforms import invert_transform, make_transform
 from dualgrasp.validation import check_finite_array, check_non_negative, check_positive, check_transform
 
@@ -63,12 +63,7 @@ class PresentationSettings:
     candidates: int
 
     def __post_init__(self):
-        for name in ("count", "candidates"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if self.candidates < self.count:
-            raise ValueError(f"candidates ({self.candidates}) must be >= count ({self.count})")
+        check_selection_counts(self.count, self.candidates)
         offset = check_finite_array(self.center_offset_m, "center_offset_m", shape=(2,))
         heights = check_finite_array(self.height_range_m, "height_range_m", shape=(2,))
         if not 0.0 < heights[0] <= heights[1]:

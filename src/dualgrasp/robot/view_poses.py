@@ -40,7 +40,7 @@ from dualgrasp.transforms import make_transform
 from dualgrasp.validation import check_finite_array, check_non_negative, check_positive
 
 __all__ = ["SETTINGS_FILE", "ViewPoseSettings", "load_view_settings", "ViewPose", "REFERENCE_CAMERA_ROTATION",
-           "view_camera_pose", "generate_view_poses", "select_spread", "joint_tour"]
+           "view_camera_pose", "generate_view_poses", "select_spread", "joint_tour", "check_selection_counts"]
 
 #: The shipped file whose ``views`` section holds every default of ViewPoseSettings.
 SETTINGS_FILE = "hand_camera_calibration.yaml"
@@ -49,6 +49,19 @@ _FILE_SECTIONS = ("views", "estimation", "gates")   # estimation and gates: perc
 #: The reference optical frame in base: looking straight down, image right = base -y, image down =
 #: base -x (columns: the camera's x, y, z axes in base).
 REFERENCE_CAMERA_ROTATION = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def check_selection_counts(count, candidates) -> None:
+    """``count`` poses chosen from ``candidates``: both positive integers, enough candidates.
+
+    Raises:
+        ValueError: naming the setting.
+    """
+    for name, v in (("count", count), ("candidates", candidates)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    if candidates < count:
+        raise ValueError(f"candidates ({candidates}) must be >= count ({count})")
 
 
 @dataclass(frozen=True)
@@ -64,10 +77,7 @@ class ViewPoseSettings:
     candidates: int
 
     def __post_init__(self):
-        for name in ("count", "candidates"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        check_selection_counts(self.count, self.candidates)
         check_positive(self.distance_m, "distance_m")
         if not 0.0 <= check_non_negative(self.distance_spread, "distance_spread") < 1.0:
             raise ValueError(f"distance_spread must be in [0, 1), got {self.distance_spread}")
@@ -76,8 +86,6 @@ class ViewPoseSettings:
         if not 0.0 <= check_non_negative(self.max_roll_deg, "max_roll_deg") <= 180.0:
             raise ValueError(f"max_roll_deg must be in [0, 180], got {self.max_roll_deg}")
         check_non_negative(self.aim_spread_m, "aim_spread_m")
-        if self.candidates < self.count:
-            raise ValueError(f"candidates ({self.candidates}) must be >= count ({self.count})")
 
 
 def load_view_settings(path: Union[str, Path, None] = None, mapping: Optional[Mapping] = None,
