@@ -29,7 +29,6 @@ ones, so the test also guards the undistorted detection. The figures are printed
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 import time
 import unittest
@@ -47,6 +46,7 @@ from dualgrasp.robot.spec import hand_camera_image_topic
 from dualgrasp.ros.truth import TruthBuffer
 from dualgrasp.sim.scene import load_scene
 from dualgrasp.transforms import invert_transform
+from tool_run_utils import run_tool, tool_summary
 
 Z_TOL_MM, Z_TOL_DEG = 0.2, 0.02      # the correction at the grasp region's points [mm], its rotation [deg]
 X_TOL_MM, X_TOL_DEG = 0.5, 0.2       # the tag's mount on the gripper [mm], [deg]
@@ -79,8 +79,8 @@ class ArmAlignmentCheck(unittest.TestCase):
         self.addCleanup(shutil.rmtree, out_dir, True)
         out = os.path.join(out_dir, "arm_alignment.yaml")
         t0 = time.monotonic()
-        code, log = self.run_tool(["roslaunch", "dualgrasp", "calibrate_arm_alignment.launch", f"out:={out}",
-                                   f"views:={views}"])
+        code, log = run_tool(self, ["roslaunch", "dualgrasp", "calibrate_arm_alignment.launch", f"out:={out}",
+                                    f"views:={views}"], TOOL_TIMEOUT_S)
         wall = time.monotonic() - t0
         self.assertTrue(os.path.isfile(out), f"{out} not written (exit {code}):\n{log}")
         alignment = load_arm_alignment(out)
@@ -90,7 +90,7 @@ class ArmAlignmentCheck(unittest.TestCase):
         x_m, x_rad = pose_error(alignment.T_gripper_tag, X_true)
         line = (f"arm_alignment: {views} views, tool {wall:.1f} s wall; correction at the grasp region "
                 f"{1e3 * injected:.2f} mm (injected) -> {z_mm:.3f} mm off, rotation {z_deg:.4f} deg off; tag mount "
-                f"{1e3 * x_m:.2f} mm / {math.degrees(x_rad):.3f} deg off; tool: {self.tool_summary(log)}")
+                f"{1e3 * x_m:.2f} mm / {math.degrees(x_rad):.3f} deg off; tool: {tool_summary(log, 'arm alignment:')}")
         rospy.loginfo(line)
         print(line, flush=True)
         self.assertLess(z_mm, Z_TOL_MM, line)
@@ -114,22 +114,6 @@ class ArmAlignmentCheck(unittest.TestCase):
         for sub in (truth._sub, listener):   # 100 Hz of truth and /tf: not for the rest of the test
             sub.unregister()
         return invert_transform(M["left"]) @ M["right"]
-
-    def run_tool(self, command):
-        """Run ``command`` (the calibration tool) to its end; returns (exit code, output) (printed)."""
-        try:
-            proc = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=TOOL_TIMEOUT_S)
-        except subprocess.TimeoutExpired as exc:
-            self.fail(f"{' '.join(command)} did not finish in {TOOL_TIMEOUT_S:.0f} s:\n"
-                      f"{(exc.stdout or b'').decode(errors='replace')}")
-        log = proc.stdout.decode(errors="replace")
-        print(log, flush=True)
-        return proc.returncode, log
-
-    @staticmethod
-    def tool_summary(log):
-        found = [line for line in log.splitlines() if "arm alignment:" in line]
-        return found[-1].split("arm alignment:", 1)[1].split("; wrote")[0].strip() if found else "(none)"
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 import time
 import unittest
@@ -55,6 +54,7 @@ from dualgrasp.ros.truth import ERRORS_TOPIC, TruthBuffer
 from dualgrasp.sim.scene import load_scene
 from dualgrasp.transforms import invert_transform, make_transform
 from dualgrasp.waiting import wait_for
+from tool_run_utils import run_tool, tool_summary
 
 XYZ_TOL_MM, ROT_TOL_DEG = 0.3, 0.05       # camera-to-hand after calibration [mm], [deg]
 PP_TOL_PX, FOCAL_TOL_PCT = 0.5, 0.1       # principal point distance [px], larger of fx, fy [%]
@@ -91,8 +91,8 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         out = tempfile.mkdtemp(prefix="dualgrasp_hand_camera_")
         self.addCleanup(shutil.rmtree, out, True)
         t0 = time.monotonic()
-        _, log = self.run_tool(["roslaunch", "dualgrasp", "calibrate_hand_camera.launch", f"out:={out}",
-                                f"views:={views}"])
+        _, log = run_tool(self, ["roslaunch", "dualgrasp", "calibrate_hand_camera.launch", f"out:={out}",
+                                 f"views:={views}"], CALIBRATION_TIMEOUT_S)
         wall = time.monotonic() - t0
         for name in ("camera_to_hand.yaml", "camera_calibration.yaml", "reprojection_errors.png"):
             self.assertTrue(os.path.isfile(os.path.join(out, name)), f"{name} not written:\n{log}")
@@ -121,7 +121,7 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         line = (f"hand_camera_calibration: {views} views, tool {wall:.1f} s wall; camera-to-hand error "
                 f"{1e3 * inj_mm:.3f} mm / {math.degrees(inj_rad):.3f} deg (injected) -> {1e3 * dt:.3f} mm / "
                 f"{math.degrees(dr):.4f} deg; principal point {pp_before:.2f} -> {pp:.3f} px; focal "
-                f"{focal_before:.2f} -> {focal:.4f} %; tool summary: {self.tool_summary(log)}")
+                f"{focal_before:.2f} -> {focal:.4f} %; tool summary: {tool_summary(log, 'calibrated:')}")
         rospy.loginfo(line)  # the test's log keeps the figures also when the test passes
         print(line, flush=True)
         self.assertLess(1e3 * dt, XYZ_TOL_MM, line)
@@ -168,23 +168,6 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         agreement_mm = 1e3 * pose_error(T_seen, T_true)[0]
         assert agreement_mm < TRUTH_AGREEMENT_MM, f"errors document and truth channel differ by {agreement_mm} mm"
         return T_true
-
-    def run_tool(self, command):
-        """Run ``command`` (the calibration tool) to its end; returns (exit code, output) (printed)."""
-        try:
-            proc = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  timeout=CALIBRATION_TIMEOUT_S)
-        except subprocess.TimeoutExpired as exc:
-            self.fail(f"{' '.join(command)} did not finish in {CALIBRATION_TIMEOUT_S:.0f} s:\n"
-                      f"{(exc.stdout or b'').decode(errors='replace')}")
-        log = proc.stdout.decode(errors="replace")
-        print(log, flush=True)
-        return proc.returncode, log
-
-    @staticmethod
-    def tool_summary(log):
-        found = [line for line in log.splitlines() if "calibrated:" in line]
-        return found[-1].split("calibrated:", 1)[1].split("; wrote")[0].strip() if found else "(none)"
 
 
 if __name__ == "__main__":
