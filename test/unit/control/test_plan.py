@@ -426,42 +426,51 @@ def test_plan_release_lowers_slowly_together_then_opens_and_rises(model, cfg, pl
 
 
 # ------------------------------------------------------------------ the robot's IK service and a tool offset
+class RecordingIKClient:
+    """The robot's IK service for one side: answers ``q`` and records each (target, seed) in ``asked``."""
+
+    def __init__(self, side, q, asked):
+        self.side, self.q, self.asked = side, q, asked
+
+    def solve(self, T, seed=None):
+        self.asked[self.side] = (T, seed)
+        return self.q
+
+
+def _bare_xml():
+    """The package URDF with the bare gripper (no fingertip frame offset), as a robot serves it."""
+    from pathlib import Path
+
+    from dualgrasp.robot.kinematics import DEFAULT_URDF_PATH
+    from dualgrasp.robot.urdf_fragments import bare_gripper_urdf
+
+    return bare_gripper_urdf(Path(DEFAULT_URDF_PATH).read_text())
+
+
 def test_service_ik_is_asked_for_the_robots_gripper_when_the_tip_is_offset():
     """Planning on the bare description + tool_offset 0.1327 m: the robot's IK service solves for
     its own <side>_gripper (0.025 m past the hand), so it must be asked for the fingertip target
     moved back by the offset; that target is the bare model's FK where the offset model's FK is
     the fingertip target."""
-    from pathlib import Path
-
     from dualgrasp.control.plan import service_ik_solver
-    from dualgrasp.robot.kinematics import DEFAULT_URDF_PATH, NEUTRAL_Q, RobotModel
-    from dualgrasp.robot.urdf_fragments import bare_gripper_urdf
+    from dualgrasp.robot.kinematics import NEUTRAL_Q, RobotModel
 
-    bare_xml = bare_gripper_urdf(Path(DEFAULT_URDF_PATH).read_text())
+    bare_xml = _bare_xml()
     bare = RobotModel.from_xml(bare_xml)
     tip = RobotModel.from_xml(bare_xml, tool_offsets={"left": 0.1327, "right": 0.1327})
     q = NEUTRAL_Q + np.array([0.1, -0.1, 0.05, 0.1, 0.0, -0.1, 0.2])
     asked = {}
-
-    class Client:
-        def __init__(self, side):
-            self.side = side
-
-        def solve(self, T, seed=None):
-            asked[self.side] = T
-            return q
-
-    solve = service_ik_solver({s: Client(s) for s in ("left", "right")},
+    solve = service_ik_solver({s: RecordingIKClient(s, q, asked) for s in ("left", "right")},
                               {s: tip.tool_transform(s) for s in ("left", "right")})
     for side in ("left", "right"):
         result, message = solve(side, tip.fk(side, q), NEUTRAL_Q)
         assert message == "ok"
-        np.testing.assert_allclose(asked[side], bare.fk(side, q), atol=1e-9)
+        np.testing.assert_allclose(asked[side][0], bare.fk(side, q), atol=1e-9)
     np.testing.assert_allclose(RobotModel.from_xml(bare_xml).tool_transform("left"), np.eye(4))
-    without = service_ik_solver({"left": Client("left")})
+    without = service_ik_solver({"left": RecordingIKClient("left", q, asked)})
     T = tip.fk("left", q)
     without("left", T, NEUTRAL_Q)
-    np.testing.assert_allclose(asked["left"], T)  # no tool transforms: the target as given
+    np.testing.assert_allclose(asked["left"][0], T)  # no tool transforms: the target as given
 
 
 def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
@@ -469,15 +478,10 @@ def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
     the planner's tip is Z @ (the URDF's gripper moved by the offset); the robot's service, on its
     own URDF, must be asked for inv(Z) @ T @ inv(T_robotgripper_tip) = the bare model's FK of
     the same q, and gets the seed as given."""
-    from pathlib import Path
-
-    from scipy.spatial.transform import Rotation
-
     from dualgrasp.control.plan import service_ik_solver
-    from dualgrasp.robot.kinematics import DEFAULT_URDF_PATH, NEUTRAL_Q, RobotModel
-    from dualgrasp.robot.urdf_fragments import bare_gripper_urdf
+    from dualgrasp.robot.kinematics import NEUTRAL_Q, RobotModel
 
-    bare_xml = bare_gripper_urdf(Path(DEFAULT_URDF_PATH).read_text())
+    bare_xml = _bare_xml()
     bare = RobotModel.from_xml(bare_xml)
     Z = np.eye(4)
     Z[:3, :3] = Rotation.from_rotvec(np.radians([0.3, -0.2, 0.4])).as_matrix()
@@ -486,16 +490,7 @@ def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
         {"right": Z})
     q = NEUTRAL_Q + np.array([0.1, -0.1, 0.05, 0.1, 0.0, -0.1, 0.2])
     asked = {}
-
-    class Client:
-        def __init__(self, side):
-            self.side = side
-
-        def solve(self, T, seed=None):
-            asked[self.side] = (T, seed)
-            return q
-
-    solve = service_ik_solver({s: Client(s) for s in ("left", "right")},
+    solve = service_ik_solver({s: RecordingIKClient(s, q, asked) for s in ("left", "right")},
                               {s: planner.tool_transform(s) for s in ("left", "right")},
                               {"right": planner.mount_correction("right")})
     seed = NEUTRAL_Q + 0.01
@@ -507,7 +502,8 @@ def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
         np.testing.assert_array_equal(asked[side][1], seed)
     # Only a correction, no tool transforms: inv(Z) @ T.
     T = planner.fk("right", q)
-    service_ik_solver({"right": Client("right")}, base_corrections={"right": Z})("right", T, seed)
+    service_ik_solver({"right": RecordingIKClient("right", q, asked)}, base_corrections={"right": Z})("right", T, seed)
     np.testing.assert_allclose(asked["right"][0], np.linalg.inv(Z) @ T, atol=1e-12)
     with pytest.raises(ValueError, match="base_corrections"):
-        service_ik_solver({"right": Client("right")}, base_corrections={"right": np.diag([1.0, 2.0, 1.0, 1.0])})
+        service_ik_solver({"right": RecordingIKClient("right", q, asked)},
+                          base_corrections={"right": np.diag([1.0, 2.0, 1.0, 1.0])})
