@@ -47,7 +47,7 @@ from dualgrasp.control.plan import Phase
 from dualgrasp.control.safety import ControllerStatus, MotionWatch, PeerLossMonitor
 from dualgrasp.control.settings import ControllerSettings
 from dualgrasp.control.vetting import check_trajectory
-from dualgrasp.errors import Aborted, DualgraspError, Stalled
+from dualgrasp.errors import Aborted, DualgraspError, RobotFault, Stalled
 
 __all__ = ["Clock", "join_on", "MotionRequest", "MotionReply", "StaleWatchdog", "AuxMotionServer", "PhaseExecutor",
            "PhaseOutcome"]
@@ -720,7 +720,15 @@ class PhaseExecutor:
             cause = watchdog.fault or (_HALTED if self.halted else None)  # a halt may beat the watchdog to it
             return self._failure(phase, cause, aux_fault, left_fault, duration, start)
         if self.hold is not None and phase.gripper == "close":
-            self.hold.capture()  # both grippers closed on the object: its grips from now on
+            try:
+                self.hold.capture()  # both grippers closed on the object: its grips from now on
+            except RobotFault as exc:
+                # no fresh joint state with both arms (they stopped at the close): the grips cannot
+                # be watched, so nothing more moves (found by the fault campaign: this used to end
+                # the grasp as an internal error)
+                self.stop()
+                return PhaseOutcome.failed(f"phase {phase.name}: the grips cannot be watched: {exc}",
+                                           [Failure.JOINT_STATES_STOPPED], duration, start)
         elif self.hold is not None and phase.gripper == "open":
             self.hold.clear()
         right_first = call.reply.start_stamp if call.reply.start_stamp is not None else math.nan

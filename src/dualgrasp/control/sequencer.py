@@ -262,9 +262,9 @@ class GraspSequencer:
         s = self.settings
         msg, target = select_target(self.targets, request.target_index, self.clock.now(), s.max_target_age_s,
                                     s.min_confidence)
-        for limb in (self.left, self.right):
-            if limb.joint_state_age() > s.max_joint_state_age:
-                raise PlanError(f"joint states stale ({limb.joint_state_age():.2f} s): not planning on stale data")
+        stale = self._stale_joint_states()
+        if stale:
+            raise PlanError(f"{stale}: not planning on stale data")
         t0 = time.monotonic()
         q_left, q_right = self._start_angles()
         plan = plan_grasp(target, self.model, q_left, q_right, self.config, ik=self.ik,
@@ -272,6 +272,15 @@ class GraspSequencer:
         self.log.info("planned %d phases, %.1f s of motion, in %.2f s", len(plan.phases), plan.duration,
                       time.monotonic() - t0)
         return plan, msg
+
+    def _stale_joint_states(self) -> str:
+        """'joint states stale (<age> s)' when an arm's joint states are older than
+        ``max_joint_state_age``, else ''."""
+        for limb in (self.left, self.right):
+            age = limb.joint_state_age()
+            if age > self.settings.max_joint_state_age:
+                return f"joint states stale ({age:.2f} s)"
+        return ""
 
     def _verifying(self, mode: str) -> bool:
         """Verification is on and the targets (of localizer ``mode``) are not the paper mode's
@@ -528,6 +537,9 @@ class GraspSequencer:
         fault = self._robot_fault()
         if fault is not None:
             return result.fail(f"release refused: {fault.message}", fault.kind)
+        stale = self._stale_joint_states()
+        if stale:  # the release is planned from the arms' angles, and the grips are watched from them
+            return result.fail(f"release refused: {stale}: not moving on stale data", Failure.STALE_JOINT_STATES)
         rest = self.rest_heights()
         if rest is None:
             return result.fail("release refused: the table height is unknown (no grasp plan, no targets on "

@@ -388,6 +388,26 @@ def test_m1_carries_the_hold_reference_and_close_open_set_it(clock, model):
     assert left.paces == [None, req.sequence, None]
 
 
+def test_joint_states_stopped_at_the_close_end_the_phase_as_joint_states_stopped(clock, model):
+    """The hold reference needs a fresh joint state with both arms; without one the close fails
+    with JOINT_STATES_STOPPED and both arms are stopped (not an internal error)."""
+    from dualgrasp.errors import RobotFault
+
+    def stale():
+        raise RobotFault("the last joint state with both arms is 0.56 s old (limit 0.25 s)")
+
+    ex, left, right, aux, aborts = _executor(clock)
+    ex.hold = HoldWatch(model.fk, stale, HoldTolerances.from_settings(SETTINGS))
+    close = Phase("close", np.array([0.0, 0.2]), np.stack([Q0_LEFT] * 2), np.stack([Q0_RIGHT] * 2),
+                  Q0_LEFT[None], Q0_RIGHT[None], "close", True)
+    outcome = ex.run(close)
+    assert not outcome.success and outcome.failure == Failure.JOINT_STATES_STOPPED
+    assert outcome.reason == ("phase close: the grips cannot be watched: the last joint state with both arms is "
+                              "0.56 s old (limit 0.25 s)")
+    assert not ex.hold.active            # no reference taken on old angles
+    assert left.aborted and aborts       # both arms told to stop
+
+
 @pytest.mark.parametrize("holding", [False, True])
 def test_aux_paces_its_stream_only_while_holding(limits, clock, model, holding):
     arms = _Arms()

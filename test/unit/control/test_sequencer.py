@@ -439,6 +439,19 @@ def test_release_refusals_and_nothing_held(model, config, plan):
     assert [p.name for p in rig.executor.phases] == ["release_open", "release_retreat"]
 
 
+def test_release_refused_on_stale_joint_states(model, config, plan):
+    """The release is planned from the arms' angles and watches the grips from them: on joint
+    states older than max_joint_state_age nothing moves (before: the hold watch's reference raised
+    and the release ended as an internal error)."""
+    rig = SafetyRig(model, config, grips=(True, True))
+    _stopped_at("lift", plan, rig)
+    rig.left.age = 0.6
+    result = rig.seq.release()
+    assert not result.success and result.failure == Failure.STALE_JOINT_STATES
+    assert result.reason == "release refused: joint states stale (0.60 s): not moving on stale data"
+    assert rig.executor.phases == []
+
+
 def test_release_after_one_gripper_slipped_lowers_with_the_other(model, config, plan):
     rig = SafetyRig(model, config, grips=(True, False))  # the right gripper's object slipped
     _stopped_at("lift", plan, rig)
