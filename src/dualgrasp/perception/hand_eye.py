@@ -53,6 +53,7 @@ from dualgrasp.config import check_keys, dataclass_from_mapping, deep_merge, loa
 from dualgrasp.errors import ConfigError, DualgraspError
 from dualgrasp.perception.camera import CameraModel, image_model_from_camera_info
 from dualgrasp.perception.markers import _APRILTAG_TO_ARUCO, APRILTAG_FAMILIES, DetectorConfig, make_detector
+from dualgrasp.robot.spec import arm_joint_names, check_side
 from dualgrasp.transforms import invert_transform, make_transform
 from dualgrasp.validation import check_finite_array, check_non_negative, check_positive, check_transform
 
@@ -64,7 +65,7 @@ __all__ = [
     "refine_jointly", "BoardPlane", "board_plane", "Refusal", "CalibrationRefused", "rotation_spread_deg",
     "check_quality", "HandCameraCalibration", "calibrate_hand_camera", "calibrate_hand_camera_images",
     "detect_board_views", "drop_outlier_tags", "CameraCalibration",
-    "CameraMount", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for",
+    "CameraMount", "JointOffsets", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for",
     "camera_calibration_of", "camera_mount_for",
     "write_camera_to_hand", "plot_reprojection_errors",
     "pose_error",
@@ -866,6 +867,65 @@ def _matrix(rows: int, cols: int, values) -> dict:
 
 
 @dataclass(frozen=True)
+class JointOffsets:
+    """An arm's joint zero offsets as the hand camera calibration estimated them: joint k of
+    ``joints`` (names, chain order) at angle q sits where the URDF has it at q + ``offsets_rad[k]``;
+    ``sd_rad`` (n,) their 1-sigma from the fit [rad]. The camera pose on the hand calibrated with
+    them (:class:`CameraMount`) holds only with them: perception places the camera with
+    :meth:`CameraMount.camera_in_chain`, the controllers plan the arm with
+    :meth:`~dualgrasp.robot.kinematics.RobotModel.with_joint_offsets` (:meth:`arm_offsets`)."""
+
+    side: str
+    joints: Tuple[str, ...]
+    offsets_rad: np.ndarray
+    sd_rad: np.ndarray
+
+    def __post_init__(self):
+        side = check_side(self.side)
+        joints = tuple(str(j) for j in self.joints)
+        names = arm_joint_names(side)
+        if not joints or any(j not in names for j in joints) or len(set(joints)) != len(joints):
+            raise ValueError(f"joint offsets: joints must be distinct names of {names}, got {list(joints)}")
+        object.__setattr__(self, "side", side)
+        object.__setattr__(self, "joints", tuple(j for j in names if j in joints))
+        order = [joints.index(j) for j in self.joints]
+        for key in ("offsets_rad", "sd_rad"):
+            values = check_finite_array(getattr(self, key), f"joint offsets {key}", shape=(len(joints),))
+            object.__setattr__(self, key, values[order].copy())
+
+    def arm_offsets(self) -> np.ndarray:
+        """(7,) [rad] in SDK order (s0 .. w2), zero for the joints not estimated."""
+        names = arm_joint_names(self.side)
+        d = np.zeros(len(names))
+        for j, value in zip(self.joints, self.offsets_rad):
+            d[names.index(j)] = value
+        return d
+
+    def to_mapping(self) -> Dict:
+        return {"side": self.side, "joints": list(self.joints), "offsets_rad": self.offsets_rad.tolist(),
+                "offsets_deg": np.degrees(self.offsets_rad).round(5).tolist(), "sd_rad": self.sd_rad.tolist()}
+
+    @classmethod
+    def from_mapping(cls, mapping, source: str = "") -> "JointOffsets":
+        """From :meth:`to_mapping`'s layout (``offsets_deg`` is for people and ignored). Raises
+        ConfigError (missing or malformed keys)."""
+        data = check_keys(mapping, ("side", "joints", "offsets_rad", "offsets_deg", "sd_rad"), source,
+                          prefix="dualgrasp.joint_offsets")
+        try:
+            return cls(data["side"], tuple(data["joints"]), np.asarray(data["offsets_rad"], float),
+                       np.asarray(data["sd_rad"], float))
+        except KeyError as exc:
+            raise ConfigError(f"missing key dualgrasp.joint_offsets.{exc.args[0]}", source=source) from None
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"dualgrasp.joint_offsets: {exc}", source=source) from None
+
+    def describe(self) -> str:
+        """``left_s1 +0.123 deg (sd 0.002), ...`` for logs."""
+        return ", ".join(f"{j} {math.degrees(d):+.3f} deg (sd {math.degrees(s):.3f})"
+                         for j, d, s in zip(self.joints, self.offsets_rad, self.sd_rad))
+
+
+@dataclass(frozen=True)
 class CameraCalibration:
     """A camera calibration file: the whole sensor's ``camera`` (K, D, width, height) and what the
     file says about itself (``provenance``: mapping)."""
@@ -878,7 +938,15 @@ class CameraCalibration:
         """The calibrated pose of the camera on the hand stored with the intrinsics
         (``dualgrasp.camera_to_hand``), or None (a file without it: another tool's, or older)."""
         mount = self.provenance.get("camera_to_hand")
-        return None if mount is None else CameraMount.from_mapping(mount, source)
+        if mount is None:
+            return None
+        return dataclasses.replace(CameraMount.from_mapping(mount, source), joint_offsets=self.joint_offsets(source))
+
+    def joint_offsets(self, source: str = "") -> Optional[JointOffsets]:
+        """The arm's joint zero offsets estimated with the camera mount (``dualgrasp.joint_offsets``),
+        or None (not estimated)."""
+        data = self.provenance.get("joint_offsets")
+        return None if data is None else JointOffsets.from_mapping(data, source)
 
     def image_model(self, width: int, height: int, roi=None, binning_x: int = 0, binning_y: int = 0) -> CameraModel:
         """The calibrated camera of the image a camera_info describes (its size, roi and binning;
@@ -921,6 +989,7 @@ class CameraMount:
     parent_frame: str
     child_frame: str
     T_parent_child: np.ndarray
+    joint_offsets: Optional[JointOffsets] = None
 
     def to_mapping(self) -> Dict:
         T = self.T_parent_child
@@ -947,8 +1016,18 @@ class CameraMount:
         return cls(parent, child, make_transform(Rotation.from_quat(q).as_matrix(), xyz))
 
     def camera_in(self, T_target_parent: np.ndarray) -> np.ndarray:
-        """T_target_child (4, 4) from tf's T_target_parent and the calibrated mount."""
+        """T_target_child (4, 4) from tf's T_target_parent and the calibrated mount. Raises
+        ValueError for a mount calibrated with joint offsets (use :meth:`camera_in_chain`)."""
+        if self.joint_offsets is not None:
+            raise ValueError("this camera mount was calibrated with joint offsets: place it with camera_in_chain")
         return np.asarray(T_target_parent, float) @ self.T_parent_child
+
+    def camera_in_chain(self, sample) -> np.ndarray:
+        """T_base_child (4, 4) from a :class:`~dualgrasp.robot.joint_chain.ChainSample` of the arm
+        split at :attr:`joint_offsets`' joints, ending at ``parent_frame`` (tf at the image stamp):
+        the hand where the URDF has it at q + d, then the calibrated mount."""
+        d = np.zeros(sample.n_joints) if self.joint_offsets is None else self.joint_offsets.offsets_rad
+        return sample.pose(d) @ self.T_parent_child
 
 
 def write_camera_calibration(path: Union[str, Path], camera: CameraModel, camera_name: str = "left_hand_camera",
@@ -970,6 +1049,8 @@ def write_camera_calibration(path: Union[str, Path], camera: CameraModel, camera
             "dualgrasp": dict(provenance or {}, kind="hand_camera_calibration")}
     if camera_mount is not None:
         data["dualgrasp"]["camera_to_hand"] = camera_mount.to_mapping()
+        if camera_mount.joint_offsets is not None:
+            data["dualgrasp"]["joint_offsets"] = camera_mount.joint_offsets.to_mapping()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("# Camera calibration written by dualgrasp calibrate_hand_camera (ROS camera calibration "

@@ -281,7 +281,8 @@ class RobotModel:
 
     def __init__(self, joints: Sequence[JointSpec], links: Sequence[str], name: str = "robot",
                  tool_offsets: Optional[Mapping[str, float]] = None,
-                 mount_corrections: Optional[Mapping[str, np.ndarray]] = None):
+                 mount_corrections: Optional[Mapping[str, np.ndarray]] = None,
+                 joint_offsets: Optional[Mapping[str, np.ndarray]] = None):
         self.name = name
         self._urdf_joints = list(joints)
         self._joints: Dict[str, JointSpec] = {}
@@ -309,6 +310,7 @@ class RobotModel:
         self.root = roots[0]
         self._tool_offsets = self._shift_tool_frames(tool_offsets or {})
         self._mount_corrections = self._correct_mounts(mount_corrections or {})
+        self._joint_offsets = self._offset_joints(joint_offsets or {})
         self._segments = {name: _kdl_segment(j) for name, j in self._joints.items()}
         self._chains: Dict[Tuple[str, str], _ChainSolvers] = {}
         self._reach_cache: Dict[Tuple[str, str], Tuple[np.ndarray, float, np.ndarray]] = {}
@@ -377,6 +379,32 @@ class RobotModel:
             self._parent_joint[mount.child] = moved
         return out
 
+    def _offset_joints(self, offsets: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+        """Turn each arm joint's zero by ``offsets[side][i]`` [rad] (SDK order s0 .. w2): its
+        origin becomes ``origin @ R(axis, d)``, so that the joint at q is placed where the URDF's
+        is at q + d (rotations about one axis commute); returns the offsets per side."""
+        if not isinstance(offsets, Mapping):
+            raise ValueError(f"joint offsets must be a mapping side -> (7,), got {type(offsets).__name__}")
+        out = {}
+        for side, d in offsets.items():
+            self._check_side(side)
+            d = check_finite_array(d, f"joint_offsets[{side!r}]", shape=(7,)).copy()
+            out[side] = d
+            for name, value in zip(self.arm_joint_names(side), d):
+                if value == 0.0:
+                    continue
+                if name not in self._joints:
+                    raise ValueError(f"joint offset for {side}: the URDF has no joint {name!r}")
+                joint = self._joints[name]
+                if joint.type not in ("revolute", "continuous"):
+                    raise ValueError(f"joint offset for {side}: joint {name!r} is {joint.type}, not revolute")
+                turn = np.eye(4)
+                turn[:3, :3] = Rotation.from_rotvec(float(value) * joint.axis / np.linalg.norm(joint.axis)).as_matrix()
+                moved = replace(joint, origin=joint.origin @ turn)
+                self._joints[name] = moved
+                self._parent_joint[joint.child] = moved
+        return out
+
     # --------------------------------------------------------------- construction
     @classmethod
     def from_xml(cls, xml: str, tool_offsets: Optional[Mapping[str, float]] = None) -> "RobotModel":
@@ -419,7 +447,7 @@ class RobotModel:
             ValueError: bad side, non-finite offset, no ``<side>_gripper`` fixed to the hand.
         """
         return RobotModel(self._urdf_joints, self._links, name=self.name, tool_offsets=tool_offsets,
-                          mount_corrections=self._mount_corrections)
+                          mount_corrections=self._mount_corrections, joint_offsets=self._joint_offsets)
 
     def with_mount_correction(self, corrections: Mapping[str, np.ndarray]) -> "RobotModel":
         """A model of the same URDF whose arms are moved rigidly in ``base``: every frame of arm
@@ -438,7 +466,27 @@ class RobotModel:
                 ``<side>_torso_arm_mount``, or one whose parent moves relative to base.
         """
         return RobotModel(self._urdf_joints, self._links, name=self.name, tool_offsets=self._tool_offsets,
-                          mount_corrections=corrections)
+                          mount_corrections=corrections, joint_offsets=self._joint_offsets)
+
+    def with_joint_offsets(self, offsets: Mapping[str, np.ndarray]) -> "RobotModel":
+        """A model of the same URDF whose arm joints have their zeros moved: joint i of arm
+        ``side`` at angle q sits where the URDF's sits at ``q + offsets[side][i]`` (``offsets``:
+        {side: (7,) [rad], SDK order s0 .. w2}, e.g. the left arm's joint zeros that
+        calibrate_hand_camera estimates). So ``fk'(q) = fk(q + d)`` and ``ik'(T) = ik(T) - d``
+        for every frame below the joint (hand, gripper, hand camera); the joint limits stay the
+        robot's (they bound the angles the robot reads and is commanded). Tool offsets and mount
+        corrections are kept; ``offsets`` replace, not add to, this model's.
+
+        Raises:
+            ValueError: bad side, not 7 finite numbers, a joint missing or not revolute.
+        """
+        return RobotModel(self._urdf_joints, self._links, name=self.name, tool_offsets=self._tool_offsets,
+                          mount_corrections=self._mount_corrections, joint_offsets=offsets)
+
+    def joint_offsets(self, side: str) -> np.ndarray:
+        """The offsets (7,) [rad] of :meth:`with_joint_offsets` for ``side`` (a copy; zeros: none)."""
+        d = self._joint_offsets.get(self._check_side(side))
+        return np.zeros(7) if d is None else d.copy()
 
     def mount_correction(self, side: str) -> np.ndarray:
         """Z (4, 4) of :meth:`with_mount_correction` for ``side`` (a copy; the identity: none)."""

@@ -527,3 +527,45 @@ def test_mount_correction_needs_the_mount_joint():
     with pytest.raises(ValueError, match="right_torso_arm_mount"):
         m.with_mount_correction({"right": Z_RIGHT})
     m.with_mount_correction({"right": np.eye(4)})  # nothing to move
+
+
+# ------------------------------------------------------------------ joint offsets
+D_LEFT = np.radians([0.3, -0.2, 0.1, 0.4, -0.3, 0.2, 0.5])
+
+
+def test_joint_offsets_place_the_arm_where_the_urdf_has_it_at_q_plus_d(model):
+    offset = model.with_tool_offsets({"left": 0.05}).with_joint_offsets({"left": D_LEFT})
+    shifted = model.with_tool_offsets({"left": 0.05})
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = _random_q(model, "left", rng)
+        for tip in ("gripper", "hand", "hand_camera", "lower_elbow"):
+            np.testing.assert_allclose(offset.fk("left", q, tip=tip), shifted.fk("left", q + D_LEFT, tip=tip),
+                                       atol=1e-12)
+        np.testing.assert_allclose(offset.jacobian("left", q), shifted.jacobian("left", q + D_LEFT), atol=1e-12)
+        joints = dict(zip(model.arm_joint_names("left"), q))
+        moved = dict(zip(model.arm_joint_names("left"), q + D_LEFT))
+        np.testing.assert_allclose(offset.frame_transform(joints, "left_hand_camera"),
+                                   shifted.frame_transform(moved, "left_hand_camera"), atol=1e-12)
+        np.testing.assert_array_equal(offset.fk("right", q * 0.5), shifted.fk("right", q * 0.5))
+    # IK: the angles the robot must be given are the URDF's minus the offsets
+    q = np.array([0.3, -0.5, -0.2, 1.2, 0.1, 0.9, 0.2])
+    result = offset.ik("left", shifted.fk("left", q), q - D_LEFT)
+    assert result.success
+    np.testing.assert_allclose(result.q, q - D_LEFT, atol=1e-6)
+    # kept through the other constructors, and the limits stay the robot's
+    for derived in (offset.with_tool_offsets({"left": 0.05}), offset.with_mount_correction({"right": Z_RIGHT})):
+        np.testing.assert_array_equal(derived.joint_offsets("left"), D_LEFT)
+    np.testing.assert_array_equal(offset.joint_offsets("right"), np.zeros(7))
+    for a, b in zip(offset.joint_limits("left"), model.joint_limits("left")):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_joint_offsets_refuse_bad_input(model):
+    for bad in (np.zeros(6), np.full(7, np.nan), "d"):
+        with pytest.raises(ValueError):
+            model.with_joint_offsets({"left": bad})
+    with pytest.raises(ValueError, match="side"):
+        model.with_joint_offsets({"middle": np.zeros(7)})
+    with pytest.raises(ValueError, match="mapping"):
+        model.with_joint_offsets([("left", np.zeros(7))])
