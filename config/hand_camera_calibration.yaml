@@ -26,6 +26,10 @@ estimation:
                              # more than 4 x the RMS, when that is larger) are dropped and it runs again [px]
   undistorted_redetections: 1  # then find the board again in the images undistorted by that
                              # calibration (straight edges for the detector) and calibrate again
+  joint_offsets: []          # estimate the zero offsets of these left arm joints with the camera in
+                             # the hand (e.g. [left_s1, left_e0, left_e1, left_w0, left_w1]: s0 and w2
+                             # cannot be told from the board's pose and the camera's); [] = none.
+                             # Perception and both controllers then use them (the calibration file).
 
 gates:                       # refuse to write a calibration when the data are poor
   min_views: 8               # usable views (each with >= min_tags_per_view tags)
@@ -33,3 +37,6 @@ gates:                       # refuse to write a calibration when the data are p
                              # axes (max - min of the rotation vector from the mean orientation)
   max_reprojection_rms_px: 0.5   # calibrateCamera RMS reprojection error [px]
   max_board_spread_mm: 3.0   # hand-eye residual: RMS spread of the board's corners in base across views [mm]
+  max_joint_offset_deg: 1.0  # a joint zero offset larger than this is refused (an arm's zeros drift by
+                             # tenths of a degree between calibrations; Rethink: calibrate monthly) [deg]
+  max_joint_offset_sd_deg: 0.05  # a joint zero offset the views determine more loosely (1-sigma) is refused [deg]

@@ -53,6 +53,7 @@ from dualgrasp.config import check_keys, dataclass_from_mapping, deep_merge, loa
 from dualgrasp.errors import ConfigError, DualgraspError
 from dualgrasp.perception.camera import CameraModel, image_model_from_camera_info
 from dualgrasp.perception.markers import _APRILTAG_TO_ARUCO, APRILTAG_FAMILIES, DetectorConfig, make_detector
+from dualgrasp.robot.joint_chain import ChainLinks, ChainSample, chain_links, sample_from_base_poses
 from dualgrasp.robot.spec import arm_joint_names, check_side
 from dualgrasp.transforms import invert_transform, make_transform
 from dualgrasp.validation import check_finite_array, check_non_negative, check_positive, check_transform
@@ -65,7 +66,8 @@ __all__ = [
     "refine_jointly", "BoardPlane", "board_plane", "Refusal", "CalibrationRefused", "rotation_spread_deg",
     "check_quality", "HandCameraCalibration", "calibrate_hand_camera", "calibrate_hand_camera_images",
     "detect_board_views", "drop_outlier_tags", "CameraCalibration",
-    "CameraMount", "JointOffsets", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for",
+    "CameraMount", "JointOffsets", "JointOffsetFit", "estimate_joint_offsets",
+    "check_joint_offsets", "write_camera_calibration", "load_camera_calibration", "camera_calibration_for",
     "camera_calibration_of", "camera_mount_for",
     "write_camera_to_hand", "plot_reprojection_errors",
     "pose_error",
@@ -267,6 +269,9 @@ class HandEyeSettings:
     min_rotation_spread_deg: float
     max_reprojection_rms_px: float
     max_board_spread_mm: float
+    joint_offsets: Tuple[str, ...]
+    max_joint_offset_deg: float
+    max_joint_offset_sd_deg: float
 
     def __post_init__(self):
         methods = tuple(str(m).upper() for m in self.methods)
@@ -292,12 +297,22 @@ class HandEyeSettings:
         check_non_negative(self.min_rotation_spread_deg, "min_rotation_spread_deg")
         check_positive(self.max_reprojection_rms_px, "max_reprojection_rms_px")
         check_positive(self.max_board_spread_mm, "max_board_spread_mm")
+        joints = tuple(str(j) for j in (self.joint_offsets or ()))
+        if joints:
+            side = joints[0].split("_", 1)[0]
+            if side not in ("left", "right") or any(j not in arm_joint_names(side) for j in joints) \
+                    or len(set(joints)) != len(joints):
+                raise ValueError(f"joint_offsets must be distinct joint names of one arm (e.g. left_s1), "
+                                 f"got {list(joints)}")
+        object.__setattr__(self, "joint_offsets", joints)
+        check_positive(self.max_joint_offset_deg, "max_joint_offset_deg")
+        check_positive(self.max_joint_offset_sd_deg, "max_joint_offset_sd_deg")
 
     def with_gates_off(self) -> "HandEyeSettings":
         """The same estimation without refusals beyond OpenCV's minimum (3 views): for
         experiments that want the figures of poor data too."""
         return dataclasses.replace(self, min_views=3, min_rotation_spread_deg=0.0, max_reprojection_rms_px=1e9,
-                                   max_board_spread_mm=1e9)
+                                   max_board_spread_mm=1e9, max_joint_offset_deg=1e9, max_joint_offset_sd_deg=1e9)
 
 
 def load_hand_eye_settings(path: Union[str, Path, None] = None, mapping: Optional[Mapping] = None) -> HandEyeSettings:
@@ -314,8 +329,9 @@ def load_hand_eye_settings(path: Union[str, Path, None] = None, mapping: Optiona
     est = section(merged, "estimation", source)
     gates = section(merged, "gates", source)
     est_keys = ("methods", "refine_jointly", "fix_k3", "min_tags_per_view", "border_margin_px",
-                "max_corner_residual_px", "undistorted_redetections")
-    gate_keys = ("min_views", "min_rotation_spread_deg", "max_reprojection_rms_px", "max_board_spread_mm")
+                "max_corner_residual_px", "undistorted_redetections", "joint_offsets")
+    gate_keys = ("min_views", "min_rotation_spread_deg", "max_reprojection_rms_px", "max_board_spread_mm",
+                 "max_joint_offset_deg", "max_joint_offset_sd_deg")
     check_keys(est, est_keys, source, prefix="estimation")
     check_keys(gates, gate_keys, source, prefix="gates")
     return dataclass_from_mapping(HandEyeSettings, {**est, **gates}, source)
@@ -326,13 +342,17 @@ def load_hand_eye_settings(path: Union[str, Path, None] = None, mapping: Optiona
 class BoardView:
     """One view's correspondences: ``image_points`` (N, 2) raw pixels of ``object_points``
     (N, 3) in the board frame [m]; ``ids`` (N,) the tag of each corner; ``T_base_hand`` (4, 4)
-    the hand pose tf gave at the image stamp (None when unknown); ``name`` for reports."""
+    the hand pose tf gave at the image stamp (None when unknown); ``name`` for reports; ``chain``: the
+    arm's chain at the image stamp split at the joints whose zeros are estimated
+    (:class:`~dualgrasp.robot.joint_chain.ChainSample` ending at the hand: ``chain.pose()`` is
+    ``T_base_hand``), or None."""
 
     image_points: np.ndarray
     object_points: np.ndarray
     ids: np.ndarray
     T_base_hand: Optional[np.ndarray] = None
     name: str = ""
+    chain: Optional[ChainSample] = None
 
     def __post_init__(self):
         ip = check_finite_array(self.image_points, "image_points").reshape(-1, 2)
@@ -620,6 +640,99 @@ def refine_jointly(views: Sequence[BoardView], camera: CameraModel, T_hand_camer
                            str(sol.message))
 
 
+# ============================================================================ joint zero offsets
+@dataclass(frozen=True)
+class JointOffsetFit:
+    """:func:`estimate_joint_offsets`' answer: ``offsets`` (with their sd), the camera in the hand
+    and the board in base fitted with them, the reprojection RMS before (d = 0) and after [px]
+    and the optimiser's message."""
+
+    offsets: JointOffsets
+    T_hand_camera: np.ndarray
+    T_base_board: np.ndarray
+    rms_before_px: float
+    rms_after_px: float
+    message: str
+
+
+def _small_pose(p: np.ndarray) -> np.ndarray:
+    return make_transform(Rotation.from_rotvec(p[:3]).as_matrix(), p[3:6])
+
+
+def estimate_joint_offsets(views: Sequence[BoardView], camera: CameraModel, T_hand_camera: np.ndarray,
+                           T_base_board: np.ndarray) -> JointOffsetFit:
+    """The zero offsets of the joints each view's ``chain`` is split at, with the camera in the
+    hand and the board in base, by one least-squares fit (scipy ``least_squares``,
+    Levenberg-Marquardt) of every corner's reprojection error through
+    ``camera`` (held: calibrateCamera's intrinsics do not depend on the arm): the corners of view i
+    project through ``inv(chain_i.pose(d) @ T_hand_camera) @ T_base_board``.
+
+    The camera and the board are parametrised as small corrections about the given ones
+    (``T @ exp(dp)``): a rotation vector near pi (the board seen upside down) stalls the solver.
+    Which joints are identifiable: those whose error the board pose (a rigid motion of the whole
+    arm, e.g. s0 about base z) or the camera in the hand (the last joint, w2) cannot absorb; on
+    Baxter's left arm s1, e0, e1, w0 and w1 (the study in the issue 16 notes: 0.001-0.003 deg
+    from 15 views at 0.1 px noise). ``sd_rad`` is the 1-sigma of the Gauss-Newton covariance
+    scaled by the residual's variance.
+
+    Raises:
+        ValueError: a view without a chain, or a chain not split at ``joints``.
+    """
+    chains = [v.chain for v in views]
+    if any(c is None for c in chains):
+        raise ValueError("estimating joint offsets needs every view's arm chain (record the chain with the images)")
+    joints = chains[0].joints
+    if not joints or any(c.joints != joints for c in chains):
+        raise ValueError(f"every view's chain must be split at the same named joints, got "
+                         f"{sorted({c.joints for c in chains})}")
+    n = len(joints)
+    K, D = camera.K, camera.D
+
+    def unpack(p):
+        return T_hand_camera @ _small_pose(p[:6]), T_base_board @ _small_pose(p[6:12]), p[12:]
+
+    def residuals(p):
+        X, B, d = unpack(p)
+        return np.concatenate([(_project(K, D, invert_transform(c.pose(d) @ X) @ B, v.object_points)
+                                - v.image_points).ravel() for v, c in zip(views, chains)])
+
+    p0 = np.zeros(12 + n)
+    r0 = residuals(p0)
+    sol = least_squares(residuals, p0, method="lm", x_scale="jac", xtol=1e-12, ftol=1e-12, max_nfev=2000)
+    X, B, d = unpack(sol.x)
+    m = len(sol.fun)
+    dof = max(1, m - len(p0))
+    JtJ = sol.jac.T @ sol.jac
+    cov = np.linalg.pinv(JtJ) * float(np.sum(sol.fun ** 2)) / dof
+    sd = np.sqrt(np.clip(np.diag(cov)[12:], 0.0, None))
+    points = max(1, m // 2)
+    side = joints[0].split("_", 1)[0]
+    return JointOffsetFit(JointOffsets(side, joints, d, sd), X, B, math.sqrt(float(np.sum(r0 ** 2)) / points),
+                          math.sqrt(float(np.sum(sol.fun ** 2)) / points), str(sol.message))
+
+
+def check_joint_offsets(fit: JointOffsetFit, settings: HandEyeSettings) -> None:
+    """Refuse implausible or poorly determined joint offsets.
+
+    Raises:
+        CalibrationRefused: JOINT_OFFSETS, an offset above ``max_joint_offset_deg`` (a real
+            arm's zeros drift by tenths of a degree: more is a wrong chain or stamp) or an sd
+            above ``max_joint_offset_sd_deg`` (the views do not determine it: vary them).
+    """
+    o = fit.offsets
+    big = [f"{j} {math.degrees(v):+.3f}" for j, v in zip(o.joints, o.offsets_rad)
+           if not abs(math.degrees(v)) <= settings.max_joint_offset_deg]
+    if big:
+        raise CalibrationRefused(Refusal.JOINT_OFFSETS, f"joint zero offsets {', '.join(big)} deg exceed "
+                                 f"{settings.max_joint_offset_deg} deg: implausible for an arm's drift (a wrong "
+                                 "robot_description, tf at the wrong stamp, or the arm still moving)")
+    loose = [f"{j} {math.degrees(v):.3f}" for j, v in zip(o.joints, o.sd_rad)
+             if not math.degrees(v) <= settings.max_joint_offset_sd_deg]
+    if loose:
+        raise CalibrationRefused(Refusal.JOINT_OFFSETS, f"joint zero offsets poorly determined (sd {', '.join(loose)} "
+                                 f"deg, bound {settings.max_joint_offset_sd_deg} deg): add views or vary them more")
+
+
 # ============================================================================ plane
 @dataclass(frozen=True)
 class BoardPlane:
@@ -649,6 +762,7 @@ class Refusal(enum.Enum):
     ROTATION_SPREAD = "rotation_spread"
     REPROJECTION = "reprojection"
     HAND_EYE_RESIDUAL = "hand_eye_residual"
+    JOINT_OFFSETS = "joint_offsets"
 
 
 class CalibrationRefused(DualgraspError):
@@ -715,6 +829,8 @@ class HandCameraCalibration:
         rotation_spread_deg: (3,) see :func:`rotation_spread_deg`.
         views: the views used; dropped: names of views dropped (too few tags).
         board: the board.
+        joint_fit: the joint zero offsets' fit (``settings.joint_offsets``; None: not estimated),
+            whose camera in the hand and board are the ones above.
     """
 
     camera: CameraModel
@@ -731,6 +847,12 @@ class HandCameraCalibration:
     views: List[BoardView]
     dropped: List[str]
     board: BoardGeometry
+    joint_fit: Optional[JointOffsetFit] = None
+
+    @property
+    def joint_offsets(self) -> Optional[JointOffsets]:
+        """The estimated joint zero offsets, or None."""
+        return None if self.joint_fit is None else self.joint_fit.offsets
 
     def summary(self) -> dict:
         """JSON/YAML-ready residuals and results (mm, deg, px)."""
@@ -751,6 +873,12 @@ class HandCameraCalibration:
             "joint_refinement": None if self.refinement is None else {
                 "rms_before_px": round(self.refinement.rms_before_px, 4),
                 "rms_after_px": round(self.refinement.rms_after_px, 4), "message": self.refinement.message},
+            "joint_offsets": None if self.joint_fit is None else {
+                "joints": list(self.joint_fit.offsets.joints),
+                "offsets_deg": [round(math.degrees(v), 5) for v in self.joint_fit.offsets.offsets_rad],
+                "sd_deg": [round(math.degrees(v), 5) for v in self.joint_fit.offsets.sd_rad],
+                "rms_before_px": round(self.joint_fit.rms_before_px, 4),
+                "rms_after_px": round(self.joint_fit.rms_after_px, 4)},
             "board_plane": {"normal": [round(float(v), 6) for v in self.plane.normal],
                             "offset_m": round(self.plane.offset_m, 6), "table_z_m": round(self.plane.table_z_m, 6),
                             "tilt_deg": round(self.plane.tilt_deg, 4)},
@@ -770,12 +898,21 @@ def calibrate_hand_camera(views: Sequence[BoardView], board: BoardGeometry, init
     ``settings.max_corner_residual_px`` (or 4 x the RMS when that is larger) are dropped and it
     runs again.
 
+    With ``settings.joint_offsets``, the zeros of those joints are estimated after the hand-eye
+    (:func:`estimate_joint_offsets`, refused by :func:`check_joint_offsets`), which then gives the
+    camera in the hand and the board; every view needs its ``chain`` split at (at least) those joints.
+
     Raises:
-        CalibrationRefused: a quality gate failed (:func:`check_quality`).
-        ValueError: a view without ``T_base_hand``.
+        CalibrationRefused: a quality gate failed (:func:`check_quality`, :func:`check_joint_offsets`).
+        ValueError: a view without ``T_base_hand``, or without the chain the joint offsets need.
     """
     if any(v.T_base_hand is None for v in views):
         raise ValueError("every view needs its hand pose T_base_hand")
+    if settings.joint_offsets:
+        wanted = settings.joint_offsets
+        if any(v.chain is None or not set(wanted) <= set(v.chain.joints) for v in views):
+            raise ValueError(f"estimating the zeros of {list(wanted)} needs every view's arm chain split at them")
+        views = [dataclasses.replace(v, chain=v.chain.restricted(wanted)) for v in views]
     used, dropped = _usable(views, settings)
     hands = [v.T_base_hand for v in used]
     spread = rotation_spread_deg(hands)
@@ -804,11 +941,21 @@ def calibrate_hand_camera(views: Sequence[BoardView], board: BoardGeometry, init
         method = best.method + "+refined"
         poses = [_board_pose_pnp(v, camera) for v in used]
         residual = board_consistency(hands, X, poses, outline)
+    joint_fit = None
+    if settings.joint_offsets:
+        joint_fit = estimate_joint_offsets(used, camera, X, T_base_board)
+        check_joint_offsets(joint_fit, settings)
+        X, T_base_board = joint_fit.T_hand_camera, joint_fit.T_base_board
+        method = method + "+joint_offsets"
+        d = joint_fit.offsets.offsets_rad
+        poses = [_board_pose_pnp(v, camera) for v in used]
+        residual = board_consistency([v.chain.pose(d) for v in used], X, poses, outline)
     check_quality(len(used), settings, board_spread_mm=residual.point_rms_mm)
     return HandCameraCalibration(camera=camera, initial_camera=initial, T_hand_camera=X, method=method,
                                  solutions=solutions, intrinsics=intr, refinement=refinement, residual=residual,
                                  plane=board_plane(T_base_board, board.thickness_m), T_base_board=T_base_board,
-                                 rotation_spread_deg=spread, views=list(used), dropped=dropped, board=board)
+                                 rotation_spread_deg=spread, views=list(used), dropped=dropped, board=board,
+                                 joint_fit=joint_fit)
 
 
 def _usable(views: Sequence[BoardView], settings: HandEyeSettings) -> Tuple[List[BoardView], List[str]]:
@@ -820,17 +967,23 @@ def _usable(views: Sequence[BoardView], settings: HandEyeSettings) -> Tuple[List
 
 def detect_board_views(images: Sequence[np.ndarray], T_base_hand: Sequence[np.ndarray], board: BoardGeometry,
                        detector, settings: HandEyeSettings, camera: Optional[CameraModel] = None,
-                       names: Optional[Sequence[str]] = None) -> List[BoardView]:
-    """:func:`detect_board` on each image (raw, or undistorted by ``camera``) with its hand pose."""
+                       names: Optional[Sequence[str]] = None,
+                       chains: Optional[Sequence[ChainSample]] = None) -> List[BoardView]:
+    """:func:`detect_board` on each image (raw, or undistorted by ``camera``) with its hand pose
+    (and its arm chain, when given)."""
     names = list(names) if names is not None else [f"view{i:02d}" for i in range(len(images))]
-    return [detect_board(img, board, detector, T_base_hand=H, name=n, camera=camera,
-                         border_margin_px=settings.border_margin_px)
-            for img, H, n in zip(images, T_base_hand, names)]
+    chains = list(chains) if chains is not None else [None] * len(images)
+    if len(chains) != len(images):
+        raise ValueError(f"{len(images)} images but {len(chains)} chains")
+    return [dataclasses.replace(detect_board(img, board, detector, T_base_hand=H, name=n, camera=camera,
+                                             border_margin_px=settings.border_margin_px), chain=c)
+            for img, H, n, c in zip(images, T_base_hand, names, chains)]
 
 
 def calibrate_hand_camera_images(images: Sequence[np.ndarray], T_base_hand: Sequence[np.ndarray],
                                  board: BoardGeometry, detector, initial: CameraModel, settings: HandEyeSettings,
-                                 names: Optional[Sequence[str]] = None) -> HandCameraCalibration:
+                                 names: Optional[Sequence[str]] = None,
+                                 chains: Optional[Sequence[ChainSample]] = None) -> HandCameraCalibration:
     """:func:`calibrate_hand_camera` from raw images: the board is found in the raw images, the
     camera calibrated, then (``settings.undistorted_redetections`` times) the board found again
     in the images undistorted by that calibration (:func:`detect_board`) and the camera
@@ -838,17 +991,18 @@ def calibrate_hand_camera_images(images: Sequence[np.ndarray], T_base_hand: Sequ
 
     Args:
         images: raw uint8 images of the calibrated size; T_base_hand: tf's hand pose at each
-            image's stamp; detector: a markers.MarkerDetector; initial: the robot's camera_info.
+            image's stamp; detector: a markers.MarkerDetector; initial: the robot's camera_info;
+            chains: the arm's chain at each image's stamp (needed with ``settings.joint_offsets``).
     Raises:
         CalibrationRefused: a quality gate failed.
     """
     if len(images) != len(T_base_hand):
         raise ValueError(f"{len(images)} images but {len(T_base_hand)} hand poses")
-    views = detect_board_views(images, T_base_hand, board, detector, settings, names=names)
+    views = detect_board_views(images, T_base_hand, board, detector, settings, names=names, chains=chains)
     result = calibrate_hand_camera(views, board, initial, settings)
     for _ in range(settings.undistorted_redetections):
         views = detect_board_views(images, T_base_hand, board, detector, settings, camera=result.intrinsics.camera,
-                                   names=names)
+                                   names=names, chains=chains)
         result = calibrate_hand_camera(views, board, initial, settings)
     return result
 
@@ -1015,12 +1169,53 @@ class CameraMount:
             raise ConfigError(f"dualgrasp.camera_to_hand: {exc}", source=source) from None
         return cls(parent, child, make_transform(Rotation.from_quat(q).as_matrix(), xyz))
 
-    def camera_in(self, T_target_parent: np.ndarray) -> np.ndarray:
-        """T_target_child (4, 4) from tf's T_target_parent and the calibrated mount. Raises
-        ValueError for a mount calibrated with joint offsets (use :meth:`camera_in_chain`)."""
-        if self.joint_offsets is not None:
-            raise ValueError("this camera mount was calibrated with joint offsets: place it with camera_in_chain")
-        return np.asarray(T_target_parent, float) @ self.T_parent_child
+    def chain_links(self, model) -> Optional[ChainLinks]:
+        """The tf lookups that place this camera (:mod:`dualgrasp.robot.joint_chain`) on ``model``
+        (the robot's URDF, a RobotModel): the arm split at :attr:`joint_offsets`' joints, ending at
+        ``parent_frame``; None without joint offsets (``parent_frame`` alone is looked up).
+
+        Raises:
+            ValueError: the URDF has not those joints, or ``parent_frame`` is not on that arm.
+        """
+        if self.joint_offsets is None:
+            return None
+        return chain_links(model, self.joint_offsets.side, self.joint_offsets.joints, tip=self.parent_frame)
+
+    def camera_from_tf(self, lookup: Callable[[str], Optional[np.ndarray]],
+                       links: Optional[ChainLinks] = None) -> Optional[np.ndarray]:
+        """T_base_child (4, 4) at one stamp from ``lookup(frame) -> T_base_frame`` (tf at that
+        stamp; None when it has not the frame, then None is returned): ``parent_frame`` alone
+        with the mount, or with :attr:`joint_offsets` every frame of ``links``
+        (:meth:`chain_links`) and :meth:`camera_in_chain`.
+
+        Raises:
+            ValueError: joint offsets without their links.
+        """
+        if self.joint_offsets is None:
+            T = lookup(self.parent_frame)
+            return None if T is None else np.asarray(T, float) @ self.T_parent_child
+        if links is None:
+            raise ValueError("this camera mount was calibrated with joint offsets: their chain links are needed")
+        poses = {}
+        for frame in links.frames:
+            poses[frame] = lookup(frame)
+            if poses[frame] is None:
+                return None
+        return self.camera_in_chain(sample_from_base_poses(links, poses))
+
+    def camera_in_base(self, T_base_parent: np.ndarray, chain=None) -> np.ndarray:
+        """T_base_child (4, 4) of one instant: tf's ``T_base_parent`` with the mount; with
+        :attr:`joint_offsets`, from ``chain`` instead (a ChainSample of the arm split at (at least)
+        their joints, ending at ``parent_frame``: :meth:`camera_in_chain`).
+
+        Raises:
+            ValueError: joint offsets but no chain, or a chain not split at their joints.
+        """
+        if self.joint_offsets is None:
+            return np.asarray(T_base_parent, float) @ self.T_parent_child
+        if chain is None:
+            raise ValueError("this camera mount was calibrated with joint offsets: the arm's chain is needed")
+        return self.camera_in_chain(chain.restricted(self.joint_offsets.joints))
 
     def camera_in_chain(self, sample) -> np.ndarray:
         """T_base_child (4, 4) from a :class:`~dualgrasp.robot.joint_chain.ChainSample` of the arm

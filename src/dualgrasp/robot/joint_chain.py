@@ -20,14 +20,16 @@ Frames and units: ``base``, the URDF's links, metres and radians.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, List, Sequence, Tuple
+from typing import Callable, List, Mapping, Sequence, Tuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from dualgrasp.transforms import invert_transform
 from dualgrasp.validation import check_finite_array, check_transform
 
-__all__ = ["ChainLinks", "ChainSample", "chain_links", "sample_from_lookup", "sample_from_model"]
+__all__ = ["ChainLinks", "ChainSample", "chain_links", "sample_from_lookup", "sample_from_base_poses",
+           "sample_from_model"]
 
 
 @dataclass(frozen=True)
@@ -40,13 +42,21 @@ class ChainLinks:
     joints: Tuple[str, ...]
     axes: np.ndarray
 
+    @property
+    def frames(self) -> Tuple[str, ...]:
+        """The frames whose ``base -> frame`` poses give the sample (:func:`sample_from_base_poses`):
+        each offset joint's child link, then the tip."""
+        return tuple(child for _, child in self.pairs)
+
 
 @dataclass(frozen=True)
 class ChainSample:
-    """One instant of a split chain: ``segments`` (n + 1 transforms (4, 4)) and ``axes`` (n, 3)."""
+    """One instant of a split chain: ``segments`` (n + 1 transforms (4, 4)), ``axes`` (n, 3) and
+    ``joints`` (the n joints' names, chain order; may be empty when unnamed)."""
 
     segments: Tuple[np.ndarray, ...]
     axes: np.ndarray
+    joints: Tuple[str, ...] = ()
 
     def __post_init__(self):
         segments = tuple(check_transform(S, "segment") for S in self.segments)
@@ -55,16 +65,42 @@ class ChainSample:
             raise ValueError(f"a chain of {len(axes)} joints needs {len(axes) + 1} segments, got {len(segments)}")
         object.__setattr__(self, "segments", segments)
         object.__setattr__(self, "axes", axes / np.linalg.norm(axes, axis=1, keepdims=True))
+        joints = tuple(str(j) for j in self.joints)
+        if joints and len(joints) != len(axes):
+            raise ValueError(f"{len(joints)} joint names for a chain of {len(axes)} joints")
+        object.__setattr__(self, "joints", joints)
 
     @property
     def n_joints(self) -> int:
         return len(self.axes)
 
+    def restricted(self, joints: Sequence[str]) -> "ChainSample":
+        """The same instant split at only ``joints`` (names, a subset of :attr:`joints`; any
+        order): the segments around each dropped joint are multiplied together (its offset is 0).
+
+        Raises:
+            ValueError: a joint this sample is not split at, or an unnamed sample.
+        """
+        wanted = set(str(j) for j in joints)
+        if not self.joints or not wanted <= set(self.joints):
+            raise ValueError(f"this chain is split at {list(self.joints)}, not at all of {sorted(wanted)}")
+        segments, axes, names = [self.segments[0]], [], []
+        for axis, name, S in zip(self.axes, self.joints, self.segments[1:]):
+            if name in wanted:
+                axes.append(axis)
+                names.append(name)
+                segments.append(S)
+            else:
+                segments[-1] = segments[-1] @ S
+        return ChainSample(tuple(segments), np.array(axes, float).reshape(-1, 3), tuple(names))
+
     def pose(self, offsets=None) -> np.ndarray:
         """``T_base_tip`` (4, 4) with the joints' zeros moved by ``offsets`` (n,) [rad]; None or
         zeros: the chain as sampled (tf's pose)."""
-        d = np.zeros(self.n_joints) if offsets is None else check_finite_array(offsets, "offsets",
-                                                                                 shape=(self.n_joints,))
+        if offsets is None:
+            d = np.zeros(self.n_joints)
+        else:
+            d = check_finite_array(offsets, "offsets", shape=(self.n_joints,))
         T = self.segments[0].copy()
         for axis, angle, S in zip(self.axes, d, self.segments[1:]):
             turn = np.eye(4)
@@ -100,7 +136,22 @@ def chain_links(model, side: str, joints: Sequence[str], tip: str = "hand") -> C
 def sample_from_lookup(links: ChainLinks, lookup: Callable[[str, str], np.ndarray]) -> ChainSample:
     """The sample of ``links`` from ``lookup(parent, child) -> T_parent_child`` (4, 4) (tf at one
     stamp). Exceptions of ``lookup`` propagate."""
-    return ChainSample(tuple(lookup(parent, child) for parent, child in links.pairs), links.axes)
+    return ChainSample(tuple(lookup(parent, child) for parent, child in links.pairs), links.axes, links.joints)
+
+
+def sample_from_base_poses(links: ChainLinks, poses: Mapping[str, np.ndarray]) -> ChainSample:
+    """The sample of ``links`` from ``poses`` {frame: T_base_frame (4, 4)} of :attr:`ChainLinks.frames`
+    at one stamp (tf's ``base -> frame`` lookups): ``S_k = inv(T_base_parent) @ T_base_child``.
+
+    Raises:
+        KeyError: a frame missing from ``poses``.
+    """
+    base = links.pairs[0][0]
+    placed = dict(poses)
+    placed.setdefault(base, np.eye(4))
+    segments = tuple(invert_transform(check_transform(placed[parent], parent)) @ check_transform(placed[child], child)
+                     for parent, child in links.pairs)
+    return ChainSample(segments, links.axes, links.joints)
 
 
 def sample_from_model(model, side: str, q, links: ChainLinks) -> ChainSample:
@@ -108,4 +159,4 @@ def sample_from_model(model, side: str, q, links: ChainLinks) -> ChainSample:
     would give with the robot at q."""
     joints = dict(zip(model.arm_joint_names(side), check_finite_array(q, "q", shape=(7,))))
     poses: List[np.ndarray] = [model.frame_transform(joints, child, root=parent) for parent, child in links.pairs]
-    return ChainSample(tuple(poses), links.axes)
+    return ChainSample(tuple(poses), links.axes, links.joints)

@@ -38,10 +38,10 @@ from dualgrasp.perception.arm_alignment import (AlignmentRefused, ArmAlignmentSe
                                                 detect_tag_view_undistorted, solve_arm_alignment, tag_visibility,
                                                 undistort_maps, write_arm_alignment)
 from dualgrasp.perception.camera import CameraModel
-from dualgrasp.perception.hand_eye import load_camera_calibration
+from dualgrasp.perception.hand_eye import CameraMount, load_camera_calibration
 from dualgrasp.robot.kinematics import RobotModel
 from dualgrasp.robot.presentation_poses import PresentationPose, PresentationSettings, generate_presentation_poses
-from dualgrasp.robot.spec import gripper_frame
+from dualgrasp.robot.spec import HAND_CAMERA, gripper_frame, hand_frame
 from dualgrasp.ros.hand_camera_calibration import Capture, CaptureSession, nominal_camera_in_hand
 
 __all__ = ["EXIT_REFUSED", "ALIGNED_SIDE", "tag_visibility", "camera_in_base", "camera_setup", "tag_views", "run_live"]
@@ -52,17 +52,23 @@ EXIT_REFUSED = 2
 ALIGNED_SIDE = "right"
 
 
-def camera_in_base(capture: Capture, T_hand_camera: np.ndarray) -> np.ndarray:
-    """``T_base_camera`` (4, 4) of a capture: tf's hand pose at its stamp through the camera mount."""
-    return capture.T_base_hand @ T_hand_camera
+def camera_in_base(capture: Capture, camera_mount: CameraMount) -> np.ndarray:
+    """``T_base_camera`` (4, 4) of a capture: tf's hand pose at its stamp through the camera mount
+    (with the mount's joint zero offsets: the capture's arm chain, :meth:`CameraMount.camera_in_base`).
+
+    Raises:
+        ValueError: a mount with joint offsets and a capture without the arm's chain.
+    """
+    return camera_mount.camera_in_base(capture.T_base_hand, capture.chain)
 
 
 def camera_setup(model: RobotModel, calibration_file: Optional[str] = None,
-                 log: Callable[..., None] = print) -> Tuple[np.ndarray, Callable[[Capture], CameraModel]]:
-    """``(T_hand_camera, camera_for)``: the hand camera calibration's mount and intrinsics when
-    ``calibration_file`` is given (what the perception nodes use with perception.yaml
-    ``camera_calibration_file``: the correction is then relative to the camera that measures the
-    targets), else the URDF's camera and each image's camera_info (with a warning).
+                 log: Callable[..., None] = print) -> Tuple[CameraMount, Callable[[Capture], CameraModel]]:
+    """``(camera_mount, camera_for)``: the hand camera calibration's mount (with its joint zero
+    offsets, if any) and intrinsics when ``calibration_file`` is given (what the perception nodes
+    use with perception.yaml ``camera_calibration_file``: the correction is then relative to the
+    camera that measures the targets), else the URDF's camera and each image's camera_info (with
+    a warning).
 
     Raises:
         ConfigError: an unreadable or malformed calibration file.
@@ -70,20 +76,24 @@ def camera_setup(model: RobotModel, calibration_file: Optional[str] = None,
     if not calibration_file:
         log("no camera calibration given: the URDF's hand camera and camera_info are used; give the hand camera "
             "calibration the perception nodes use (perception.yaml camera_calibration_file)")
-        return nominal_camera_in_hand(model), lambda c: c.camera
+        return _nominal_mount(model), lambda c: c.camera
     calibration = load_camera_calibration(Path(calibration_file).expanduser())
     mount = calibration.camera_mount(str(calibration_file))
-    T_hand_camera = nominal_camera_in_hand(model) if mount is None else mount.T_parent_child
     if mount is None:
         log("%s has no camera mount: the URDF's hand camera is used with its intrinsics", calibration_file)
+        mount = _nominal_mount(model)
 
     def camera_for(c: Capture) -> CameraModel:
         return calibration.image_model(c.image.shape[1], c.image.shape[0], c.roi)
 
-    return T_hand_camera, camera_for
+    return mount, camera_for
 
 
-def tag_views(captures: Sequence[Capture], T_hand_camera: np.ndarray, camera_for: Callable[[Capture], CameraModel],
+def _nominal_mount(model: RobotModel) -> CameraMount:
+    return CameraMount(hand_frame("left"), HAND_CAMERA, nominal_camera_in_hand(model))
+
+
+def tag_views(captures: Sequence[Capture], camera_mount: CameraMount, camera_for: Callable[[Capture], CameraModel],
               settings: ArmAlignmentSettings, detector, log: Callable[..., None] = print) -> List[TagView]:
     """The tag's corners in each capture, with the camera and gripper poses tf gave at its stamp;
     a capture without the tag (or with a corner at the image edge) is left out with a log line."""
@@ -91,7 +101,7 @@ def tag_views(captures: Sequence[Capture], T_hand_camera: np.ndarray, camera_for
     views, maps = [], {}
     for i, c in enumerate(captures):
         camera = camera_for(c)
-        args = (c.image, camera, settings.tag.id, detector, camera_in_base(c, T_hand_camera), c.frames[frame])
+        args = (c.image, camera, settings.tag.id, detector, camera_in_base(c, camera_mount), c.frames[frame])
         kw = dict(name=f"view{i:02d}@{c.stamp:.3f}", border_margin_px=settings.border_margin_px)
         if settings.undistorted_detection:
             key = (camera.K.tobytes(), camera.D.tobytes(), camera.width, camera.height)
@@ -113,7 +123,7 @@ def _describe(p: PresentationPose) -> str:
 
 def run_live(model: RobotModel, settings: ArmAlignmentSettings, view_settings: PresentationSettings, detector,
              move_left: Callable, move_right: Callable, capture: Callable, view_q_left, q_left_now, q_right_now,
-             T_hand_camera: np.ndarray, camera_for: Callable[[Capture], CameraModel], out_path, settle_s: float,
+             camera_mount: CameraMount, camera_for: Callable[[Capture], CameraModel], out_path, settle_s: float,
              clock: Callable[[], float] = time.time, sleep: Callable[[float], None] = time.sleep,
              log: Callable[..., None] = print, dry_run: bool = False, source: str = "") -> int:
     """The whole live alignment (see the module docstring); returns the exit code.
@@ -128,7 +138,9 @@ def run_live(model: RobotModel, settings: ArmAlignmentSettings, view_settings: P
         view_q_left: (7,) where the left camera looks from (the controllers' start pose).
         q_left_now, q_right_now: (7,) the arms' angles now (both return there at the end; the
             right one seeds the IK).
-        T_hand_camera: (4, 4) the camera on the left hand (calibrated, or the URDF's).
+        camera_mount: the camera on the left hand (calibrated, or the URDF's: :func:`camera_setup`);
+            with joint zero offsets the captures must carry the arm's chain
+            (:meth:`CameraMount.chain_links` given to the LiveCapture).
         camera_for: the camera model of a capture's image (calibrated, or its camera_info's).
         dry_run: move the left arm to the view pose, generate and log the presentations, do not
             move the right arm.
@@ -136,7 +148,7 @@ def run_live(model: RobotModel, settings: ArmAlignmentSettings, view_settings: P
     move_left(np.asarray(view_q_left, float))
     sleep(settle_s)
     first = capture(clock())
-    T_base_camera = camera_in_base(first, T_hand_camera)
+    T_base_camera = camera_in_base(first, camera_mount)
     visible = tag_visibility(camera_for(first), T_base_camera, settings.tag.size, settings.border_margin_px)
     poses = generate_presentation_poses(model, T_base_camera, settings.T_gripper_tag_nominal, view_settings,
                                         q_right_now, visible, side=ALIGNED_SIDE)
@@ -153,7 +165,7 @@ def run_live(model: RobotModel, settings: ArmAlignmentSettings, view_settings: P
     finally:
         move_right(np.asarray(q_right_now, float))
         move_left(np.asarray(q_left_now, float))
-    views = tag_views(captures, T_hand_camera, camera_for, settings, detector, log)
+    views = tag_views(captures, camera_mount, camera_for, settings, detector, log)
     try:
         result = solve_arm_alignment(views, settings.tag.size, settings.T_gripper_tag_nominal, settings,
                                      side=ALIGNED_SIDE)

@@ -32,6 +32,7 @@ from dualgrasp.perception.camera import CameraModel
 from dualgrasp.perception.hand_eye import (BoardGeometry, CalibrationRefused, CameraMount, HandCameraCalibration,
                                            HandEyeSettings, Refusal, calibrate_hand_camera_images, detect_board,
                                            plot_reprojection_errors, write_camera_calibration, write_camera_to_hand)
+from dualgrasp.robot.joint_chain import ChainLinks, ChainSample, sample_from_base_poses
 from dualgrasp.robot.kinematics import RobotModel
 from dualgrasp.robot.spec import HAND_CAMERA, hand_frame
 from dualgrasp.robot.view_poses import ViewPose
@@ -51,7 +52,9 @@ class Capture:
     """One recorded view: the raw ``image`` (uint8), tf's ``T_base_hand`` at its ``stamp`` [s],
     the ``camera`` model of the delivered image (from camera_info) and its ``roi``
     (x_offset, y_offset, width, height) on the sensor (zeros: the whole sensor); ``frames``:
-    tf's ``T_base_frame`` at the stamp of further frames the capture was asked for."""
+    tf's ``T_base_frame`` at the stamp of further frames the capture was asked for; ``chain``: the
+    left arm's chain split at its joints at the stamp (tf's link poses; for the joint-zero
+    estimate), or None."""
 
     image: np.ndarray
     T_base_hand: np.ndarray
@@ -59,6 +62,7 @@ class Capture:
     camera: CameraModel
     roi: tuple = (0, 0, 0, 0)
     frames: Dict[str, np.ndarray] = field(default_factory=dict)
+    chain: Optional[ChainSample] = None
 
 
 def nominal_camera_in_hand(model: RobotModel, side: str = "left") -> np.ndarray:
@@ -145,7 +149,7 @@ def write_outputs(out_dir, result: HandCameraCalibration, roi: tuple, sensor_siz
                    created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), **(extra or {}))
     init = result.initial_camera
     summary["initial_camera_info"] = {"K": init.K.ravel().tolist(), "D": init.D.tolist()}
-    mount = CameraMount(hand_frame("left"), HAND_CAMERA, result.T_hand_camera)
+    mount = CameraMount(hand_frame("left"), HAND_CAMERA, result.T_hand_camera, joint_offsets=result.joint_offsets)
     paths = {"camera_calibration": write_camera_calibration(out / "camera_calibration.yaml",
                                                             sensor_camera(result.camera, roi, sensor_size),
                                                             provenance=summary, camera_mount=mount),
@@ -165,7 +169,7 @@ class LiveCapture:
     remains)."""
 
     def __init__(self, image_topic: str, info_topic: str, base_frame: str, hand_frame: str, timeout_s: float = 5.0,
-                 extra_frames: Sequence[str] = ()):
+                 extra_frames: Sequence[str] = (), chain: Optional[ChainLinks] = None):
         import message_filters
         import rospy
         import tf2_ros
@@ -174,6 +178,7 @@ class LiveCapture:
         self._rospy, self._tf2 = rospy, tf2_ros
         self.base_frame, self.hand_frame, self.timeout_s = base_frame, hand_frame, float(timeout_s)
         self.extra_frames = tuple(extra_frames)
+        self.chain = chain
         self.buffer = tf2_ros.Buffer(cache_time=rospy.Duration(30.0))
         self._listener = tf2_ros.TransformListener(self.buffer)
         self._lock = threading.Lock()
@@ -205,7 +210,8 @@ class LiveCapture:
         from dualgrasp.ros import conversions as ros_conv
         from dualgrasp.waiting import wait_for
 
-        frames = (self.hand_frame,) + self.extra_frames
+        chain_frames = () if self.chain is None else self.chain.frames
+        frames = tuple(dict.fromkeys((self.hand_frame,) + self.extra_frames + chain_frames))
 
         def has_tf(stamp):
             return all(self.buffer.can_transform(self.base_frame, f, stamp) for f in frames)
@@ -227,9 +233,11 @@ class LiveCapture:
                 raise ValueError(f"no tf {self.base_frame} -> {frame} at the image stamp: {exc}") from None
             poses[frame] = matrix_from_transform(tf.transform)
         roi = (info.roi.x_offset, info.roi.y_offset, info.roi.width, info.roi.height)
-        T_base_hand = poses.pop(self.hand_frame)
+        chain = None if self.chain is None else sample_from_base_poses(self.chain, poses)
+        T_base_hand = poses[self.hand_frame]
+        extra = {f: poses[f] for f in self.extra_frames if f != self.hand_frame}
         return Capture(ros_conv.image_to_numpy(image_msg), T_base_hand, stamp.to_sec(),
-                       ros_conv.camera_model_from_info(info), roi, poses)
+                       ros_conv.camera_model_from_info(info), roi, extra, chain)
 
 
 def usable_image(latest, after_s: float, has_tf: Callable[[object], bool]):
@@ -255,9 +263,11 @@ def calibrate_captures(captures: Sequence[Capture], board: BoardGeometry, detect
         raise CalibrationRefused(Refusal.TOO_FEW_VIEWS, "no view was recorded")
     if len({c.roi for c in captures}) != 1 or len({c.image.shape for c in captures}) != 1:
         raise ValueError("the camera mode or window changed during the calibration")
+    chains = [c.chain for c in captures]
     return calibrate_hand_camera_images([c.image for c in captures], [c.T_base_hand for c in captures], board,
                                         detector, captures[0].camera, settings,
-                                        names=[f"view{i:02d}@{c.stamp:.3f}" for i, c in enumerate(captures)])
+                                        names=[f"view{i:02d}@{c.stamp:.3f}" for i, c in enumerate(captures)],
+                                        chains=None if any(c is None for c in chains) else chains)
 
 
 def run_live(model: RobotModel, board: BoardGeometry, detector, settings: HandEyeSettings, view_settings,

@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger, TriggerResponse
 from visualization_msgs.msg import MarkerArray
 
 from dualgrasp.config import check_keys, dataclass_from_mapping, dataclass_keys
+from dualgrasp.errors import ConfigError
 from dualgrasp.msg import GraspTargetArray, HandDetectionArray, MarkerDetectionArray
 from dualgrasp.srv import VerifyMarkers, VerifyMarkersResponse
 from dualgrasp.perception.detection import MarkerSetup, marker_setup_from_dict
@@ -34,6 +35,8 @@ from dualgrasp.perception.hand_eye import camera_mount_for
 from dualgrasp.perception.live import LiveLocalizer
 from dualgrasp.perception.settings import TOP_LEVEL_KEYS, PerceptionSettings
 from dualgrasp.robot import messages, spec
+from dualgrasp.robot.kinematics import RobotModel, load_urdf
+from dualgrasp.robot.spec import ROBOT_DESCRIPTION_PARAM
 from dualgrasp.robot.sim_time import lockstep
 from dualgrasp.ros import conversions as ros_conv
 from dualgrasp.throttling import ThrottledWarner
@@ -133,6 +136,7 @@ class TargetLocalizerNode:
         self.mode = config.mode
         # improved mode with calibrate_hand_camera's file: the camera's calibrated pose on the hand
         self.camera_mount = camera_mount_for(perception, log=lambda fmt, *a: rospy.loginfo(LOG_PREFIX + fmt, *a))
+        self.camera_chain = self._camera_chain(self.camera_mount)
         default_model = node.depth_model_file or perception.depth.model_path
         self.live = LiveLocalizer(
             config,
@@ -154,6 +158,27 @@ class TargetLocalizerNode:
         self._timer = rospy.Timer(rospy.Duration(1.0), self._periodic, reset=True)
         self._announce()
 
+    @staticmethod
+    def _camera_chain(mount):
+        """The tf lookups of a camera mount calibrated with joint offsets (on the robot's URDF), or None.
+
+        Raises:
+            ConfigError: the URDF does not have the calibration's joints.
+        """
+        if mount is None or mount.joint_offsets is None:
+            return None
+        xml = rospy.get_param(ROBOT_DESCRIPTION_PARAM, "")
+        if not xml:
+            rospy.logwarn(LOG_PREFIX + "no %s parameter: the camera's joint chain is taken from the package's "
+                          "urdf/baxter.urdf", ROBOT_DESCRIPTION_PARAM)
+        try:
+            links = mount.chain_links(RobotModel.from_xml(xml) if xml else load_urdf())
+        except ValueError as exc:
+            raise ConfigError(f"the camera calibration's joint offsets do not fit the robot's URDF: {exc}") from None
+        rospy.loginfo(LOG_PREFIX + "the camera is placed with the %s arm's joint zero offsets %s",
+                      mount.joint_offsets.side, mount.joint_offsets.describe())
+        return links
+
     def _periodic(self, _event) -> None:
         """Once a second: an overdue depth acquisition, a pending selection without hand frames."""
         self.live.check_acquisition()
@@ -172,12 +197,13 @@ class TargetLocalizerNode:
     # ------------------------------------------------------------------ in
     def lookup(self, frame_id, stamp):
         """T_base_cam (4, 4) at the image stamp, or None (warned). With a calibrated camera mount,
-        a frame of its camera is the mount's parent from tf composed with the calibrated mount."""
+        a frame of its camera is the mount's parent from tf composed with the calibrated mount;
+        with the arm's joint zero offsets, the parent is placed by the arm's links at the stamp
+        with their zeros moved (:meth:`CameraMount.camera_in_chain`)."""
         mount = self.camera_mount
-        if mount is not None and frame_id.strip("/") == mount.child_frame:
-            T = self._lookup_tf(mount.parent_frame, stamp)
-            return None if T is None else mount.camera_in(T)
-        return self._lookup_tf(frame_id, stamp)
+        if mount is None or frame_id.strip("/") != mount.child_frame:
+            return self._lookup_tf(frame_id, stamp)
+        return mount.camera_from_tf(lambda frame: self._lookup_tf(frame, stamp), self.camera_chain)
 
     def _lookup_tf(self, frame_id, stamp):
         """tf's T_base_frame (4, 4) at ``stamp``, or None (warned)."""

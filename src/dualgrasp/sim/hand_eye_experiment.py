@@ -14,7 +14,8 @@ For one robot (an error profile and a seed: :func:`~dualgrasp.sim.errors.sample_
    model's FK there (mount and joint-zero offsets, the true camera on the hand); the hand pose
    RECORDED is what tf says: the nominal URDF's FK of the same encoder angles. Assumed: the arm is
    at rest when the image is taken (lag settled), so the image stamp's tf is the rest pose and the
-   camera latency and clock offset play no part;
+   camera latency and clock offset play no part. The arm's chain split at every joint is recorded
+   too (what tf's link poses give, :mod:`dualgrasp.robot.joint_chain`), for the joint-zero estimate;
 4. renders the board view through the TRUE intrinsics (SceneRenderer, the scene's true camera:
    camera.py BAXTER_LEFT_HAND_1280x800) with sensor noise and blur; the robot's camera_info is the
    nominal model (the true one with ``calibration_error``, by default the defaults of
@@ -47,10 +48,11 @@ from scipy.spatial.transform import Rotation
 from dualgrasp.config import deep_merge, shipped_config_path
 from dualgrasp.perception.camera import CameraModel
 from dualgrasp.perception.hand_eye import (BoardGeometry, CalibrationRefused, HandCameraCalibration,
-                                           HandEyeSettings, calibrate_hand_camera_images, load_board,
+                                           HandEyeSettings, JointOffsets, calibrate_hand_camera_images, load_board,
                                            load_hand_eye_settings,
                                            pose_error, solve_hand_eye)
 from dualgrasp.perception.markers import DetectorConfig, make_detector
+from dualgrasp.robot.joint_chain import ChainSample, chain_links, sample_from_model
 from dualgrasp.robot.kinematics import RobotModel, load_urdf
 from dualgrasp.robot.view_poses import ViewPoseSettings, generate_view_poses, load_view_settings
 from dualgrasp.sim.errors import TrueRobot, load_profile, sample_robot_errors
@@ -106,7 +108,10 @@ def board_scene(board: BoardGeometry, T_first_camera: np.ndarray, calibration_er
 class CalibrationTruth:
     """The truth of one simulated robot: ``T_hand_camera`` (true) and ``T_hand_camera_nominal``
     (URDF), the true and the published cameras, the board in base, per view the true camera
-    pose and tf's hand pose."""
+    pose, tf's hand pose and the arm's chain split at every joint (tf's link poses);
+    ``joint_offsets_true`` (7,) [rad]: the left arm's zero offsets in the convention of
+    :meth:`~dualgrasp.robot.kinematics.RobotModel.with_joint_offsets` (the true arm at encoder
+    angles q is the URDF's at q + d)."""
 
     T_hand_camera: np.ndarray
     T_hand_camera_nominal: np.ndarray
@@ -115,6 +120,8 @@ class CalibrationTruth:
     T_base_board: np.ndarray
     T_base_camera_true: List[np.ndarray]
     T_base_hand_tf: List[np.ndarray]
+    chains: List[ChainSample] = field(default_factory=list)
+    joint_offsets_true: np.ndarray = field(default_factory=lambda: np.zeros(7))
 
 
 @dataclass(frozen=True)
@@ -134,13 +141,19 @@ class ExperimentResult:
     extras: Dict = field(default_factory=dict)
 
 
-def camera_errors(T_hand_camera: np.ndarray, camera: CameraModel, truth: CalibrationTruth) -> Dict[str, float]:
+def camera_errors(T_hand_camera: np.ndarray, camera: CameraModel, truth: CalibrationTruth,
+                  joint_offsets: Optional[JointOffsets] = None) -> Dict[str, float]:
     """Errors of a camera-in-hand and intrinsics against the truth: ``xyz_mm``, ``rot_deg``
     (camera-in-hand), ``base_mm``/``base_deg`` (RMS over the views of tf hand @ camera-in-hand
-    vs the true camera pose), ``pp_px`` (principal point distance), ``focal_pct`` (largest of
-    fx, fy relative errors)."""
+    vs the true camera pose; with ``joint_offsets``, the hand placed with them as perception
+    does), ``pp_px`` (principal point distance), ``focal_pct`` (largest of fx, fy relative
+    errors)."""
     dt, dr = pose_error(T_hand_camera, truth.T_hand_camera)
-    base = [pose_error(H @ T_hand_camera, T) for H, T in zip(truth.T_base_hand_tf, truth.T_base_camera_true)]
+    if joint_offsets is None:
+        hands = truth.T_base_hand_tf
+    else:
+        hands = [c.restricted(joint_offsets.joints).pose(joint_offsets.offsets_rad) for c in truth.chains]
+    base = [pose_error(H @ T_hand_camera, T) for H, T in zip(hands, truth.T_base_camera_true)]
     tc = truth.true_camera
     return {"xyz_mm": 1e3 * dt, "rot_deg": math.degrees(dr),
             "base_mm": 1e3 * math.sqrt(float(np.mean([b[0] ** 2 for b in base]))),
@@ -187,7 +200,8 @@ class SimulatedSession:
         keep = [i for i, r in enumerate(self.ranks) if r < int(n_views)]
         t = self.truth
         truth = dataclasses.replace(t, T_base_camera_true=[t.T_base_camera_true[i] for i in keep],
-                                    T_base_hand_tf=[t.T_base_hand_tf[i] for i in keep])
+                                    T_base_hand_tf=[t.T_base_hand_tf[i] for i in keep],
+                                    chains=[t.chains[i] for i in keep] if t.chains else [])
         return [self.images[i] for i in keep], truth
 
 
@@ -219,11 +233,13 @@ def simulate_session(profile: str, seed: int, n_views: int, board: Optional[Boar
     yaw = float(rng.uniform(-0.3, 0.3)) if board_yaw is None else float(board_yaw)
     target = np.array([BOARD_CENTRE_XY[0], BOARD_CENTRE_XY[1], _TABLE_Z_M])
     poses = generate_view_poses(nominal, target, view_settings, SEED_Q)
-    truth_poses, tf_hands = [], []
+    links = chain_links(nominal, "left", nominal.arm_joint_names("left"), tip="hand")
+    truth_poses, tf_hands, chains = [], [], []
     for v in poses:
         q = v.q + robot.steady_state_error("left", v.q)     # the arm settles with its sag; encoders see it
         truth_poses.append(robot.pose("left", q, tip="hand_camera"))
         tf_hands.append(robot.nominal_pose("left", q, tip="hand"))
+        chains.append(sample_from_model(nominal, "left", q, links))
     scene = board_scene(board, truth_poses[0], calibration_error if calibration_error is not None
                         else default_calibration_error(), yaw=yaw, overrides=scene_overrides)
     q0 = poses[0].q
@@ -234,7 +250,8 @@ def simulate_session(profile: str, seed: int, n_views: int, board: Optional[Boar
     T_base_board[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
     T_base_board[:3, 3] = [BOARD_CENTRE_XY[0], BOARD_CENTRE_XY[1], scene.table.z]
     truth = CalibrationTruth(T_hand_cam_true, T_hand_cam_nom, scene.camera.true_model, scene.camera.nominal_model,
-                             T_base_board, truth_poses, tf_hands)
+                             T_base_board, truth_poses, tf_hands, chains,
+                             -np.asarray(robot.sample.joint_zero_offsets_rad["left"], float))
     renderer = SceneRenderer(scene)
     images = [cv2.cvtColor(renderer.render(T_base_camera=T, frame_index=i), cv2.COLOR_BGR2GRAY)
               for i, T in enumerate(truth_poses)]
@@ -253,11 +270,19 @@ def calibrate_session(session: SimulatedSession, n_views: int, settings: Optiona
     extras = {}
     try:
         cal = calibrate_hand_camera_images(images, truth.T_base_hand_tf, board, make_detector(session.detector),
-                                           truth.nominal_camera, settings)
+                                           truth.nominal_camera, settings,
+                                           chains=truth.chains if settings.joint_offsets else None)
     except CalibrationRefused as exc:
         return ExperimentResult(session.profile, session.seed, int(n_views), truth, None, f"{exc.reason.value}: {exc}",
                                 before, {}, floor, extras)
-    after = camera_errors(cal.T_hand_camera, cal.camera, truth)
+    after = camera_errors(cal.T_hand_camera, cal.camera, truth, cal.joint_offsets)
+    if cal.joint_offsets is not None:
+        o = cal.joint_offsets
+        names = session.truth.chains[0].joints
+        true_d = np.array([truth.joint_offsets_true[names.index(j)] for j in o.joints])
+        extras["joint_offsets"] = {"joints": list(o.joints), "estimated_deg": np.degrees(o.offsets_rad).tolist(),
+                                   "true_deg": np.degrees(true_d).tolist(), "sd_deg": np.degrees(o.sd_rad).tolist(),
+                                   "error_deg": np.degrees(o.offsets_rad - true_d).tolist()}
     extras["tags_per_view"] = [v.n_tags for v in cal.views]
     extras["per_method"] = {s.method: camera_errors(s.T_hand_camera, cal.intrinsics.camera, truth)
                             for s in cal.solutions}

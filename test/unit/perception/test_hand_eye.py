@@ -272,7 +272,7 @@ def test_the_calibration_file_carries_the_camera_mount_for_the_localizer(tmp_pat
     assert (back.parent_frame, back.child_frame) == ("left_hand", "left_hand_camera")
     assert np.allclose(back.T_parent_child, X_TRUE, atol=1e-12)
     T_base_hand = make_transform(Rotation.from_euler("xyz", [3.0, 0.1, -0.4]).as_matrix(), [0.6, 0.2, 0.1])
-    assert np.allclose(back.camera_in(T_base_hand), T_base_hand @ X_TRUE)
+    assert np.allclose(back.camera_in_base(T_base_hand), T_base_hand @ X_TRUE) and back.joint_offsets is None
     logged = []
     improved = PerceptionSettings.from_mapping({"mode": "improved", "camera_calibration_file": str(path)})
     assert np.allclose(camera_mount_for(improved, log=lambda *a: logged.append(a)).T_parent_child, X_TRUE)

@@ -76,11 +76,11 @@ class SimulatedArms:
 
 def _run(arms, out, count=10, **kwargs):
     model = arms.nominal
-    T_hand_camera, camera_for = camera_setup(model, None, log=lambda *a: None)
+    camera_mount, camera_for = camera_setup(model, None, log=lambda *a: None)
     settings = kwargs.pop("settings", load_arm_alignment_settings())
     return run_live(model, settings, load_presentation_settings(count=count),
                     make_detector(settings.tag.detector_config()), arms.mover("left"), arms.mover("right"),
-                    arms.capture, START_LEFT, arms.start["left"], arms.start["right"], T_hand_camera, camera_for,
+                    arms.capture, START_LEFT, arms.start["left"], arms.start["right"], camera_mount, camera_for,
                     out, 0.5, clock=arms.clock, sleep=lambda s: None, log=lambda *a: None, **kwargs)
 
 
