@@ -218,7 +218,8 @@ def local_ik_solver(robot_model, **ik_kwargs) -> IKSolver:
 
 
 def service_ik_solver(clients: Mapping, tool_transforms: Optional[Mapping[str, np.ndarray]] = None,
-                      base_corrections: Optional[Mapping[str, np.ndarray]] = None) -> IKSolver:
+                      base_corrections: Optional[Mapping[str, np.ndarray]] = None,
+                      joint_offsets: Optional[Mapping[str, np.ndarray]] = None) -> IKSolver:
     """An :data:`IKSolver` on IK clients per side (e.g. :class:`dualgrasp.robot.client.IKClient`
     on Baxter's IK service): ``clients[side].solve(T, seed=seed)`` returns q (7,) or raises a
     :class:`~dualgrasp.errors.DualgraspError` (Unreachable, or the service failing), whose
@@ -234,24 +235,34 @@ def service_ik_solver(clients: Mapping, tool_transforms: Optional[Mapping[str, n
       :meth:`~dualgrasp.robot.kinematics.RobotModel.mount_correction`), the planner's arm being
       ``Z @`` the robot URDF's: the service is asked for
       ``inv(Z) @ T_base_tip @ inv(T_robotgripper_tip)``, the pose of the URDF's gripper that puts
-      the corrected tip at ``T_base_tip``.
+      the corrected tip at ``T_base_tip``;
+    - joint zero offsets: ``joint_offsets[side]`` is d (7,) [rad, SDK order s0 .. w2,
+      :meth:`~dualgrasp.robot.kinematics.RobotModel.joint_offsets`], the planner's arm at q being
+      the robot URDF's at q + d: the service, which solves in the URDF's angles, is given the seed
+      ``seed + d`` and its answer is returned as ``q_urdf - d`` (the angles to command).
 
     Raises:
-        ValueError: a transform that is not rigid (4, 4).
+        ValueError: a transform that is not rigid (4, 4), offsets that are not 7 finite numbers.
     """
     inverse = {side: invert_transform(check_transform(T, f"tool_transforms[{side!r}]"))
                for side, T in dict(tool_transforms or {}).items()}
     uncorrect = {side: invert_transform(check_transform(Z, f"base_corrections[{side!r}]"))
                  for side, Z in dict(base_corrections or {}).items()}
+    offsets = {side: check_finite_array(d, f"joint_offsets[{side!r}]", shape=(7,)).copy()
+               for side, d in dict(joint_offsets or {}).items()}
 
     def solve(side, T, seed):
         target = T @ inverse[side] if side in inverse else T
         if side in uncorrect:
             target = uncorrect[side] @ target
+        d = offsets.get(side)
+        if d is not None and seed is not None:
+            seed = np.asarray(seed, float) + d
         try:
-            return clients[side].solve(target, seed=seed), "ok"
+            q = clients[side].solve(target, seed=seed)
         except DualgraspError as exc:
             return None, str(exc)
+        return (q if d is None else np.asarray(q, float) - d), "ok"
 
     return solve
 

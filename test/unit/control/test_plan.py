@@ -507,3 +507,86 @@ def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
     with pytest.raises(ValueError, match="base_corrections"):
         service_ik_solver({"right": RecordingIKClient("right", q, asked)},
                           base_corrections={"right": np.diag([1.0, 2.0, 1.0, 1.0])})
+
+
+# ------------------------------------------------------------------ joint zero offsets of the left arm
+#: the left arm's joint zero offsets d [rad] (as calibrate_hand_camera estimates them): the arm at
+#: the commanded q sits where the URDF has it at q + d.
+D_LEFT = np.radians([0.3, -0.2, 0.1, 0.4, -0.3, 0.2, 0.5])
+
+
+def test_service_ik_is_asked_in_the_urdfs_angles_when_the_left_arm_has_joint_offsets():
+    """Planning with the tool offset, the right arm's alignment and the left arm's joint offsets d:
+    the robot's service (its own URDF, its own angles) is asked for the bare model's FK of
+    q_urdf = q + d with the seed + d, and its answer q_urdf comes back as q_urdf - d, the angles to
+    command; the right arm (no offsets) gets its seed and answer as they are."""
+    from dualgrasp.control.plan import service_ik_solver
+    from dualgrasp.robot.kinematics import NEUTRAL_Q, RobotModel
+
+    bare_xml = _bare_xml()
+    bare = RobotModel.from_xml(bare_xml)
+    Z = np.eye(4)
+    Z[:3, :3] = Rotation.from_rotvec(np.radians([0.3, -0.2, 0.4])).as_matrix()
+    Z[:3, 3] = [0.004, -0.003, 0.005]
+    planner = (RobotModel.from_xml(bare_xml, tool_offsets={"left": 0.1327, "right": 0.1327})
+               .with_mount_correction({"right": Z}).with_joint_offsets({"left": D_LEFT}))
+    q = NEUTRAL_Q + np.array([0.1, -0.1, 0.05, 0.1, 0.0, -0.1, 0.2])
+    urdf_answer = {"left": q + D_LEFT, "right": q}  # what the service answers, in the URDF's angles
+    asked = {}
+    solve = service_ik_solver({s: RecordingIKClient(s, urdf_answer[s], asked) for s in ("left", "right")},
+                              {s: planner.tool_transform(s) for s in ("left", "right")},
+                              {"right": planner.mount_correction("right")},
+                              joint_offsets={"left": planner.joint_offsets("left")})
+    seed = NEUTRAL_Q + 0.01
+    for side, d in (("left", D_LEFT), ("right", np.zeros(7))):
+        result, message = solve(side, planner.fk(side, q), seed)
+        assert message == "ok"
+        np.testing.assert_allclose(result, q, atol=1e-15)
+        np.testing.assert_allclose(asked[side][0], bare.fk(side, q + d), atol=1e-9)
+        np.testing.assert_allclose(asked[side][1], seed + d, atol=1e-15)
+    # a failing service: its message, no angles
+    failing = RecordingIKClient("left", None, asked)
+    failing.solve = lambda T, seed=None: (_ for _ in ()).throw(P.PlanError("no solution"))
+    assert service_ik_solver({"left": failing}, joint_offsets={"left": D_LEFT})("left", np.eye(4), seed) == (
+        None, "no solution")
+    with pytest.raises(ValueError, match="joint_offsets"):
+        service_ik_solver({"left": failing}, joint_offsets={"left": np.zeros(6)})
+
+
+def test_local_ik_on_a_model_with_joint_offsets_answers_the_commanded_angles(model):
+    """local_ik_solver needs nothing of its own: on the model with offsets, seeded at q_urdf - d,
+    the answer for the pose the URDF has at q_urdf is that seed (the model sees it as solved),
+    and seeded elsewhere it is a q whose q + d the URDF puts at the pose (the arm is redundant: any
+    such q). The URDF's own answer q_urdf, commanded, would be millimetres off."""
+    offset = model.with_joint_offsets({"left": D_LEFT})
+    q_urdf = np.array([0.3, -0.5, -0.2, 1.2, 0.1, 0.9, 0.2])
+    T = model.fk("left", q_urdf)
+    solve = P.local_ik_solver(offset)
+    q, message = solve("left", T, q_urdf - D_LEFT)
+    assert q is not None, message
+    np.testing.assert_allclose(q, q_urdf - D_LEFT, atol=1e-9)
+    q, message = solve("left", T, q_urdf - D_LEFT + 0.05)
+    assert q is not None, message
+    reached = model.fk("left", q + D_LEFT)
+    np.testing.assert_allclose(reached[:3, 3], T[:3, 3], atol=POS_TOL_M)
+    assert Rotation.from_matrix(reached[:3, :3].T @ T[:3, :3]).magnitude() < ROT_TOL_RAD
+    assert np.linalg.norm(model.fk("left", q_urdf + D_LEFT)[:3, 3] - T[:3, 3]) > 3e-3
+
+
+def test_a_plan_with_joint_offsets_commands_the_urdfs_angles_minus_the_offsets(model, cfg, target):
+    """The same grasp planned (a) on the model with the left arm's offsets d from the start q_s
+    and (b) on the URDF from q_s + d (where that arm really is): (a)'s left arm is (b)'s minus d
+    at every phase's end, its grippers reach the same grasp poses, and the right arm is the same.
+    Commanding (b)'s angles, i.e. ignoring d, would put the left gripper millimetres off."""
+    offset = model.with_joint_offsets({"left": D_LEFT})
+    with_d = P.plan_grasp(target, offset, cfg.start_left, cfg.start_right, cfg)
+    urdf = P.plan_grasp(target, model, cfg.start_left + D_LEFT, cfg.start_right, cfg)
+    assert with_d.phase_names == urdf.phase_names
+    np.testing.assert_allclose(with_d.grasp_left, urdf.grasp_left, atol=1e-9)
+    np.testing.assert_allclose(with_d.grasp_right, urdf.grasp_right, atol=1e-9)
+    for a, b in zip(with_d.phases, urdf.phases):
+        np.testing.assert_allclose(a.left[-1], b.left[-1] - D_LEFT, atol=2e-3, err_msg=a.name)
+        np.testing.assert_allclose(a.right[-1], b.right[-1], atol=2e-3, err_msg=a.name)
+    q_grasp = with_d.phase("descend").left[-1]
+    np.testing.assert_allclose(model.fk("left", q_grasp + D_LEFT)[:3, 3], with_d.grasp_left[:3, 3], atol=POS_TOL_M)
+    assert np.linalg.norm(model.fk("left", q_grasp)[:3, 3] - with_d.grasp_left[:3, 3]) > 3e-3
