@@ -11,7 +11,12 @@
      they touch the robot, as launch/dualgrasp.launch runs them), verify (true | false: the position
      verification before the descent, improved mode only; '' = the config's verify/enabled),
      arm_alignment (calibrate_arm_alignment's file, given to both: the main plans and both watch the right
-     arm as the left hand camera sees it; '' = the config's controller/arm_alignment_file).
+     arm as the left hand camera sees it; '' = the config's controller/arm_alignment_file),
+     perception_config, mode, camera_calibration (perception.launch's config, mode and camera_calibration,
+     loaded into ~perception of both as perception.launch gives them to the perception nodes: in the
+     improved mode, the joint zero offsets of that camera calibration file, calibrate_hand_camera's, plan
+     the left arm where perception places the hand camera; '' = the perception config's mode and
+     camera_calibration_file; pass the same values as to perception.launch).
      Needs a Baxter (real or launch/mock_baxter.launch) and /dualgrasp/targets for grasps. -->
 <launch>
   <arg name="config" default="$(find dualgrasp)/config/grasp.yaml"/>
@@ -23,6 +28,9 @@
   <arg name="wait_for_preflight" default="false"/>
   <arg name="verify" default=""/>
   <arg name="arm_alignment" default=""/>
+  <arg name="perception_config" default="$(find dualgrasp)/config/perception.yaml"/>
+  <arg name="mode" default=""/>
+  <arg name="camera_calibration" default=""/>
 
   <node pkg="dualgrasp" type="aux_controller_node" name="aux_controller" output="screen"
         launch-prefix="nice -n $(arg nice)" respawn="$(arg respawn)">
@@ -31,6 +39,11 @@
     <param name="wait_for_preflight" value="$(arg wait_for_preflight)" type="bool"/>
     <param if="$(eval sync_mode != '')" name="controller/sync_mode" value="$(arg sync_mode)"/>
     <param if="$(eval arm_alignment != '')" name="controller/arm_alignment_file" value="$(arg arm_alignment)"/>
+    <!-- perception's camera calibration, by perception.launch's rule: its joint offsets plan the left arm -->
+    <rosparam command="load" file="$(arg perception_config)" ns="perception"/>
+    <param if="$(eval arg('mode') != '')" name="perception/mode" value="$(arg mode)"/>
+    <param if="$(eval arg('camera_calibration') != '')" name="perception/camera_calibration_file"
+           value="$(arg camera_calibration)"/>
   </node>
   <node pkg="dualgrasp" type="main_controller_node" name="main_controller" output="screen"
         launch-prefix="nice -n $(arg nice)" respawn="$(arg respawn)">
@@ -41,5 +54,10 @@
     <param if="$(eval ik != '')" name="controller/ik" value="$(arg ik)"/>
     <param if="$(eval verify != '')" name="verify/enabled" value="$(arg verify)" type="bool"/>
     <param if="$(eval arm_alignment != '')" name="controller/arm_alignment_file" value="$(arg arm_alignment)"/>
+    <!-- perception's camera calibration, by perception.launch's rule: its joint offsets plan the left arm -->
+    <rosparam command="load" file="$(arg perception_config)" ns="perception"/>
+    <param if="$(eval arg('mode') != '')" name="perception/mode" value="$(arg mode)"/>
+    <param if="$(eval arg('camera_calibration') != '')" name="perception/camera_calibration_file"
+           value="$(arg camera_calibration)"/>
   </node>
 </launch>

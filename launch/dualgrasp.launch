@@ -8,7 +8,8 @@
      for the robot to be enabled, saying so periodically, before they touch the robot;
      rviz:=true opens config/dualgrasp.rviz.
      Args: camera, config, mode, markers, depth_model, n_frames, camera_calibration (passed to
-     perception.launch), hands (true: the hand detector), preflight (true), enable (false: the
+     perception.launch; config, mode and camera_calibration to controllers.launch too, which plans the
+     left arm with the joint offsets of the camera calibration perception uses), hands (true: the hand detector), preflight (true), enable (false: the
      preflight enables the robot when true), preflight_config (config/preflight.yaml: camera mode, exposure, gain, rates),
      gripper_config (config/gripper.yaml: configure values, finger geometry, tool offsets; for the
      preflight and the controllers), controllers (true), grasp_config (config/grasp.yaml),
@@ -70,6 +71,9 @@
     <arg name="nice" value="$(arg control_nice)"/>
     <arg name="verify" value="$(arg verify)"/>
     <arg name="arm_alignment" value="$(arg arm_alignment)"/>
+    <arg name="perception_config" value="$(arg config)"/>
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="camera_calibration" value="$(arg camera_calibration)"/>
   </include>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/dualgrasp.rviz"/>

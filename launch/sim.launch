@@ -16,7 +16,9 @@
        place_offset          intended grasp -> place displacement for the judge, e.g.
                              [0.0, 0.05, 0.0] (config/grasp.yaml plan/place_offset)
        perception, hands, controllers   include those parts (true)
-       mode, n_frames, depth_model, camera_calibration   passed to perception.launch
+       mode, n_frames, depth_model, camera_calibration   passed to perception.launch (mode and
+                             camera_calibration to controllers.launch too: the left arm is planned
+                             with the joint offsets of the camera calibration perception uses)
        sync_mode, ik, verify, arm_alignment   passed to controllers.launch (verify: the position verification,
                              arm_alignment: calibrate_arm_alignment's file; '' = grasp.yaml's)
        gui                   rviz (false) with config/sim.rviz: the robot, the TRUE table and bars
@@ -127,6 +129,9 @@
     <arg name="verify" value="$(arg verify)"/>
     <arg name="arm_alignment" value="$(arg arm_alignment)"/>
     <arg name="nice" value="$(arg control_nice)"/>
+    <!-- perception's mode and camera calibration (perception.launch's default config, as above) -->
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="camera_calibration" value="$(arg camera_calibration)"/>
   </include>
 
   <node if="$(arg gui)" pkg="rviz" type="rviz" name="rviz" args="-d $(find dualgrasp)/config/sim.rviz"/>

@@ -4,11 +4,13 @@ A real Baxter boots disabled, its grippers uncalibrated, and its ``/robot_descri
 ``<side>_gripper`` 0.025 m past the hand (no gripper fragment sent). A controller therefore:
 
 1. plans on the robot's own URDF with the configured tool offsets and, when an arm alignment
-   is configured, its arms' mount corrections (:func:`planning_model`), and refuses to start
+   is configured, its arms' mount corrections and, when the hand camera calibration estimated
+   them, the left arm's joint zero offsets (:func:`planning_model`), and refuses to start
    when the planner's tip is not at the fingertips, on that URDF and on tf
    (:func:`require_tool_frames_on_tf`; both raise :class:`~dualgrasp.errors.ToolFrameMismatch`,
    whose message names both fixes; a mount correction moves a whole arm, hand and gripper
-   alike, so it changes neither check);
+   alike, and joint offsets turn the arm's joints, not the hand's gripper, so neither changes
+   the checks);
 2. waits for the robot to be enabled, saying so periodically instead of dying
    (:meth:`RobotBringup.wait_until_enabled`: "waiting for the robot to be enabled: run preflight
    --enable");
@@ -44,23 +46,29 @@ WAITING_FOR_PREFLIGHT = "waiting for the preflight to pass before touching the r
 
 
 def planning_model(robot_description: Optional[str], gripper: GripperConfig,
-                   mount_corrections: Optional[Mapping[str, np.ndarray]] = None) -> RobotModel:
+                   mount_corrections: Optional[Mapping[str, np.ndarray]] = None,
+                   joint_offsets: Optional[Mapping[str, np.ndarray]] = None) -> RobotModel:
     """The model a controller plans with: the robot's URDF (``robot_description``; the package's
     urdf/baxter.urdf when it is empty) with ``<side>_gripper`` moved ``tool.tool_offset[side]``
-    along each hand's z and then, for each side of ``mount_corrections`` ({side: Z (4, 4)}, an
+    along each hand's z, then, for each side of ``mount_corrections`` ({side: Z (4, 4)}, an
     arm alignment: Z = T_seen_urdf), that arm moved to ``Z @`` its URDF pose in base
-    (:meth:`~dualgrasp.robot.kinematics.RobotModel.with_mount_correction`).
+    (:meth:`~dualgrasp.robot.kinematics.RobotModel.with_mount_correction`), and for each side of
+    ``joint_offsets`` ({side: d (7,) [rad], SDK order}, the hand camera calibration's joint zero
+    offsets), that arm at q placed where the URDF has it at q + d
+    (:meth:`~dualgrasp.robot.kinematics.RobotModel.with_joint_offsets`).
 
     Raises:
-        ValueError: not a URDF, an offset for a side without ``<side>_gripper``, or a bad
-            correction (unknown side, not rigid).
+        ValueError: not a URDF, an offset for a side without ``<side>_gripper``, a bad
+            correction (unknown side, not rigid) or bad joint offsets (not 7 finite numbers).
     """
     offsets = dict(gripper.tool.tool_offset)
     if robot_description:
         model = RobotModel.from_xml(robot_description, tool_offsets=offsets)
     else:
         model = load_urdf(tool_offsets=offsets)
-    return model.with_mount_correction(mount_corrections) if mount_corrections else model
+    if mount_corrections:
+        model = model.with_mount_correction(mount_corrections)
+    return model.with_joint_offsets(joint_offsets) if joint_offsets else model
 
 
 def describe_mount_corrections(corrections: Mapping[str, np.ndarray]) -> str:

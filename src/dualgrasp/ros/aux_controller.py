@@ -11,8 +11,10 @@ phase runs here; holding or not, between phases too) is warned about once and re
 ``peer_lost`` of ``dualgrasp/heartbeat/aux`` until the next M1 (a restarted main reads it).
 Private parameters (:class:`AuxControllerParams`): ``~side`` (right), ``~controller`` (the
 section of config/grasp.yaml, laid over the shipped file), ``~gripper`` (config/gripper.yaml) and
-``~plan`` (checked, unused: the launch file loads the whole grasp.yaml), ``~wait_for_preflight``
-(default false: as the main controller's). Unknown keys stop the
+``~plan`` (checked, unused: the launch file loads the whole grasp.yaml), ``~perception`` (as the
+main controller's: the left arm's joint zero offsets of perception's camera calibration, so that the
+hold watch sees both arms on the main's model), ``~wait_for_preflight`` (default false: as the
+main controller's). Unknown keys stop the
 node with exit code 2.
 
 Start (as the main controller's, :mod:`dualgrasp.ros.bringup`): refuse a tool frame that is not at
@@ -34,11 +36,12 @@ from dualgrasp.control.safety import HoldTolerances, HoldWatch, PeerWatch
 from dualgrasp.control.settings import ControllerSettings, GraspPlanConfig
 from dualgrasp.control.verification import VerificationSettings
 from dualgrasp.errors import ConfigError
+from dualgrasp.perception.settings import PerceptionSettings
 from dualgrasp.robot.client import Gripper, Limb, RobotEnable
 from dualgrasp.robot.end_effector import GripperConfig, load_gripper_config
 from dualgrasp.robot.spec import SIDES
 from dualgrasp.ros.bringup import (PlanningModels, PreflightVerdict, arm_alignment_corrections, check_flag,
-                                   robot_bringup)
+                                   hand_camera_joint_offsets, robot_bringup)
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, BothArmsReader,
                                       HeartbeatPublisher, RobotStateWatch, RosClock, SecondsLimb, heartbeat_clock,
                                       motion_reply_msg, motion_request_from_msg, stream_pacer, subscribe_heartbeat)
@@ -57,10 +60,11 @@ class AuxControllerParams:
 
     settings: ControllerSettings
     gripper: GripperConfig
+    perception: PerceptionSettings
     side: str = "right"
     wait_for_preflight: bool = False
 
-    KEYS = ("side", "controller", "plan", "gripper", "wait_for_preflight", "verify")  # verify: the main's
+    KEYS = ("side", "controller", "plan", "gripper", "wait_for_preflight", "verify", "perception")  # verify: the main's
 
     @classmethod
     def from_params(cls, params: Mapping, source: str) -> "AuxControllerParams":
@@ -73,7 +77,9 @@ class AuxControllerParams:
         if "side" in extra and extra["side"] not in SIDES:
             raise ConfigError(f"side must be one of {SIDES}, got {extra['side']!r}", source=source, key="side")
         return cls(ControllerSettings.from_dict(section(params, "controller", source), source),
-                   load_gripper_config(section(params, "gripper", source), f"{source} (gripper)"), **extra)
+                   load_gripper_config(section(params, "gripper", source), f"{source} (gripper)"),
+                   PerceptionSettings.from_mapping(section(params, "perception", source), f"{source} (perception)"),
+                   **extra)
 
 
 class AuxControllerNode:
@@ -82,9 +88,11 @@ class AuxControllerNode:
     def __init__(self, params: AuxControllerParams):
         s, side = params.settings, params.side
         log = node_logger(NAME)
-        # the hold watch's model: the main controller's (the same arm alignment), so both see one relative pose
+        # the hold watch's model: the main controller's (the same arm alignment and joint offsets), so both
+        # see one relative pose
         models = PlanningModels(params.gripper, log,
-                                mount_corrections=arm_alignment_corrections(s.arm_alignment_file, log))
+                                mount_corrections=arm_alignment_corrections(s.arm_alignment_file, log),
+                                joint_offsets=hand_camera_joint_offsets(params.perception, log))
         models.check(tf_timeout=ROBOT_TIMEOUT_S)  # ToolFrameMismatch: refuse to start
         enable = RobotEnable(timeout=ROBOT_TIMEOUT_S)
         bringup = robot_bringup(enable, log)

@@ -2,7 +2,8 @@
 
 - :class:`TfLookup`: ``T_target_source`` (4, 4) from tf (latest), WaitTimeout when missing.
 - :class:`PlanningModels`: the robot's ``robot_description`` with the configured tool offsets
-  (and the arm alignment's mount corrections, when given), checked once on the URDF and on tf
+  (and the arm alignment's mount corrections and the hand camera calibration's joint zero
+  offsets, when given), checked once on the URDF and on tf
   (:meth:`PlanningModels.check`, raises ToolFrameMismatch);
   :meth:`PlanningModels.new` gives each thread its own model (KDL solvers are not shared).
 - :func:`robot_bringup`: a :class:`~dualgrasp.robot.bringup.RobotBringup` on robot/state
@@ -11,6 +12,9 @@
   :meth:`~dualgrasp.robot.bringup.RobotBringup.wait_for_preflight`.
 - :func:`arm_alignment_corrections`: the mount corrections of grasp.yaml's
   ``controller.arm_alignment_file`` (calibrate_arm_alignment's), for PlanningModels and the IK service.
+- :func:`hand_camera_joint_offsets`: the joint zero offsets of the camera calibration file the
+  perception nodes use (perception.yaml ``camera_calibration_file``, improved mode only), for
+  PlanningModels and the IK service.
 """
 from __future__ import annotations
 
@@ -30,7 +34,8 @@ from dualgrasp.robot.messages import matrix_from_transform, strip_leading_slash
 from dualgrasp.robot.spec import ROBOT_DESCRIPTION_PARAM, SIDES
 from dualgrasp.ros.preflight import PREFLIGHT_TOPIC
 
-__all__ = ["TfLookup", "PlanningModels", "PreflightVerdict", "robot_bringup", "check_flag", "arm_alignment_corrections"]
+__all__ = ["TfLookup", "PlanningModels", "PreflightVerdict", "robot_bringup", "check_flag", "arm_alignment_corrections",
+           "hand_camera_joint_offsets"]
 
 
 class TfLookup:
@@ -52,18 +57,21 @@ class TfLookup:
 
 class PlanningModels:
     """The planner's robot model: ``robot_description`` (the package URDF when unset, with a
-    warning) with ``gripper.tool.tool_offset`` per side and ``mount_corrections`` ({side: Z
-    (4, 4)}, an arm alignment: that arm planned at ``Z @`` its URDF pose; None or empty: the URDF
-    as it is).
+    warning) with ``gripper.tool.tool_offset`` per side, ``mount_corrections`` ({side: Z
+    (4, 4)}, an arm alignment: that arm planned at ``Z @`` its URDF pose) and ``joint_offsets``
+    ({side: d (7,) [rad], SDK order}, :func:`hand_camera_joint_offsets`: that arm at q planned
+    where the URDF has it at q + d); None or empty: the URDF as it is.
 
     Raises:
-        ValueError: a bad correction (unknown side, not rigid), at construction.
+        ValueError: a bad correction (unknown side, not rigid) or bad offsets, at construction.
     """
 
-    def __init__(self, gripper: GripperConfig, log, mount_corrections: Optional[Mapping[str, np.ndarray]] = None):
+    def __init__(self, gripper: GripperConfig, log, mount_corrections: Optional[Mapping[str, np.ndarray]] = None,
+                 joint_offsets: Optional[Mapping[str, np.ndarray]] = None):
         self.gripper = gripper
         self.log = log
         self.mount_corrections = dict(mount_corrections or {})
+        self.joint_offsets = dict(joint_offsets or {})
         self.xml = rospy.get_param(ROBOT_DESCRIPTION_PARAM, "")
         self.source = f"/{ROBOT_DESCRIPTION_PARAM}" if self.xml else "urdf/baxter.urdf"
         if not self.xml:
@@ -72,9 +80,11 @@ class PlanningModels:
             self.new()  # a bad correction is refused here, before anything moves
             log.info("arm alignment: planning with mount corrections %s",
                      describe_mount_corrections(self.mount_corrections))
+        if self.joint_offsets:
+            self.new()  # bad offsets are refused here too
 
     def new(self) -> RobotModel:
-        return planning_model(self.xml, self.gripper, self.mount_corrections)
+        return planning_model(self.xml, self.gripper, self.mount_corrections, self.joint_offsets)
 
     def check(self, tf_timeout: float) -> None:
         """Refuse to plan with a tip that is not at the fingertips (on the URDF, then on tf).
@@ -138,3 +148,38 @@ def arm_alignment_corrections(path: str, log) -> dict:
     alignment = load_arm_alignment(path)
     log.info("arm alignment %s (%s)", path, alignment.describe())
     return alignment.corrections()
+
+
+def hand_camera_joint_offsets(perception, log) -> dict:
+    """{side: d (7,) [rad], SDK order} of the joint zero offsets in the camera calibration file
+    the perception nodes use, {} when there are none; logged (:meth:`JointOffsets.describe`).
+
+    ``perception``: :class:`~dualgrasp.perception.settings.PerceptionSettings` as perception.launch
+    gives them to marker_detector and target_localizer (its ``config``, ``mode`` and
+    ``camera_calibration`` args; controllers.launch loads the same into ``~perception``). The file
+    is perception's ``camera_calibration_file``, read by perception's own rule
+    (:func:`~dualgrasp.perception.hand_eye.camera_calibration_of`: the improved mode only), so the
+    arm is planned with the offsets exactly when the hand camera is placed with them. {}: no file,
+    another mode, or a file without ``dualgrasp.joint_offsets`` (calibrated without them).
+
+    Raises:
+        ConfigError: an unreadable or malformed file or offsets block (the controller refuses to
+            start: planning without the offsets the camera is placed with puts the gripper off
+            what the camera saw).
+    """
+    from dualgrasp.perception.hand_eye import camera_calibration_of
+
+    path = perception.camera_calibration_file
+    calibration = camera_calibration_of(perception)
+    if calibration is None:
+        if path:
+            log.info("camera calibration %s not used for planning: the %s mode plans on the URDF's joint zeros",
+                     path, perception.mode)
+        return {}
+    offsets = calibration.joint_offsets(path)
+    if offsets is None:
+        log.info("camera calibration %s has no joint offsets: planning on the URDF's joint zeros", path)
+        return {}
+    log.info("joint offsets from the camera calibration %s: the %s arm planned at q + d (%s)", path, offsets.side,
+             offsets.describe())
+    return {offsets.side: offsets.arm_offsets()}

@@ -19,7 +19,10 @@ selection; empty: never), so the next object is chosen afresh.
 Private parameters (:class:`MainControllerParams`): ``~plan``, ``~controller`` and ``~verify`` (the
 sections of config/grasp.yaml, laid over the shipped file; ``~verify/enabled`` turns on the position
 verification, which asks ``~verify_service``, dualgrasp/VerifyMarkers of target_localizer),
-``~gripper`` (config/gripper.yaml: configure values, finger geometry, tool offsets), ``~sync_mode``
+``~gripper`` (config/gripper.yaml: configure values, finger geometry, tool offsets), ``~perception``
+(perception.yaml as perception.launch gives it to the perception nodes, with its ``mode`` and
+``camera_calibration_file``; laid over the shipped file: only the camera calibration's joint
+offsets are used, see below), ``~sync_mode``
 and ``~ik`` (override ``~controller/sync_mode``, ``~controller/ik``), ``~sequence_start`` (default:
 from the wall clock, so M1 numbers keep increasing across restarts), ``~selection_reset_service``,
 ``~wait_for_preflight`` (default false; dualgrasp.launch: true, wait for the preflight's pass on
@@ -32,7 +35,12 @@ when that tip is not at the fingertips on the URDF or on tf. It then waits for t
 enabled (a periodic message: "waiting for the robot to be enabled: run preflight --enable"),
 calibrates and configures the left gripper, and only then serves. With ``ik: service`` the
 robot's IK service (which solves for its own ``<side>_gripper``) is asked for the tip moved back
-by the tool offset.
+by the tool offset. The left arm is planned with the joint zero offsets d of the camera calibration
+file perception uses (``~perception``'s ``camera_calibration_file`` in the improved mode, when
+calibrate_hand_camera estimated them: :func:`dualgrasp.ros.bringup.hand_camera_joint_offsets`,
+logged at start; an unreadable or malformed file stops the node with exit code 2): the arm at the
+commanded q is where the URDF has it at q + d, as perception places the hand camera; the IK
+service is asked in the URDF's angles (seed + d, its answer - d).
 """
 from __future__ import annotations
 
@@ -56,11 +64,12 @@ from dualgrasp.control.sequencer import GraspRequest, GraspResult, GraspSequence
 from dualgrasp.control.settings import ControllerSettings, GraspPlanConfig
 from dualgrasp.control.verification import VerificationSettings
 from dualgrasp.msg import GraspObjectAction, GraspObjectFeedback, GraspObjectResult, GraspTargetArray
+from dualgrasp.perception.settings import PerceptionSettings
 from dualgrasp.robot.client import Gripper, IKClient, JointStateRecorder, Limb, RobotEnable
 from dualgrasp.robot.end_effector import GripperConfig, load_gripper_config
 from dualgrasp.robot.spec import SIDES
 from dualgrasp.ros.bringup import (PlanningModels, PreflightVerdict, arm_alignment_corrections, check_flag,
-                                   robot_bringup)
+                                   hand_camera_joint_offsets, robot_bringup)
 from dualgrasp.ros.control_io import (ABORT_TOPIC, AUX_SERVICE, HEARTBEAT_AUX, HEARTBEAT_MAIN, VERIFY_SERVICE,
                                       AuxServiceCaller, BothArmsReader, HeartbeatPublisher, RobotStateWatch, RosClock,
                                       SecondsLimb, VerifierCaller, first_heartbeat, heartbeat_clock, stream_pacer,
@@ -83,6 +92,7 @@ class MainControllerParams:
     settings: ControllerSettings
     gripper: GripperConfig
     verification: VerificationSettings
+    perception: PerceptionSettings
     selection_reset_service: str = "dualgrasp/reset_selection"
     sequence_start: Optional[int] = None
     wait_for_preflight: bool = False
@@ -90,7 +100,7 @@ class MainControllerParams:
 
     OVERRIDES = ("sync_mode", "ik")  # ~sync_mode / ~ik override the yaml's controller section
     NODE_KEYS = ("selection_reset_service", "sequence_start", "wait_for_preflight", "verify_service")
-    KEYS = ("plan", "controller", "gripper", "verify") + NODE_KEYS + OVERRIDES
+    KEYS = ("plan", "controller", "gripper", "verify", "perception") + NODE_KEYS + OVERRIDES
 
     @classmethod
     def from_params(cls, params: Mapping, source: str) -> "MainControllerParams":
@@ -103,7 +113,9 @@ class MainControllerParams:
         return cls(GraspPlanConfig.from_dict(section(params, "plan", source), source),
                    ControllerSettings.from_dict(controller, source),
                    load_gripper_config(section(params, "gripper", source), f"{source} (gripper)"),
-                   VerificationSettings.from_dict(section(params, "verify", source), source), **extra)
+                   VerificationSettings.from_dict(section(params, "verify", source), source),
+                   PerceptionSettings.from_mapping(section(params, "perception", source), f"{source} (perception)"),
+                   **extra)
 
 
 def grasp_request(goal) -> GraspRequest:
@@ -210,7 +222,8 @@ class MainControllerNode:
         s = params.settings
         log = node_logger(NAME)
         corrections = arm_alignment_corrections(s.arm_alignment_file, log)
-        models = PlanningModels(params.gripper, log, mount_corrections=corrections)
+        offsets = hand_camera_joint_offsets(params.perception, log)
+        models = PlanningModels(params.gripper, log, mount_corrections=corrections, joint_offsets=offsets)
         models.check(tf_timeout=ROBOT_TIMEOUT_S)  # ToolFrameMismatch: refuse to start
         model = models.new()
         enable = RobotEnable(timeout=ROBOT_TIMEOUT_S)
@@ -227,7 +240,8 @@ class MainControllerNode:
         bringup.prepare_grippers({"left": gripper}, params.gripper.configure, ROBOT_TIMEOUT_S)
         if s.ik == "service":
             ik = service_ik_solver({side: IKClient(side, timeout=ROBOT_TIMEOUT_S) for side in SIDES},
-                                   models.tool_transforms(model), base_corrections=corrections)
+                                   models.tool_transforms(model), base_corrections=corrections,
+                                   joint_offsets=offsets)
         else:
             ik = local_ik_solver(model)
         robot_fault = RobotStateWatch(enable)

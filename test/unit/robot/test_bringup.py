@@ -121,6 +121,30 @@ def test_mount_corrections_are_applied_after_the_tool_offsets(bare_xml):
                                   tooled.fk("right", NEUTRAL_Q))
 
 
+D_LEFT = np.radians([0.3, -0.2, 0.1, 0.4, -0.3, 0.2, 0.5])  # the left arm's joint zero offsets [rad]
+
+
+def test_joint_offsets_are_applied_with_the_tool_offsets_and_the_mount_corrections(bare_xml):
+    """The planner's left arm at q is the tooled URDF's at q + d (hand, gripper, hand camera);
+    the right arm keeps its mount correction; the fingertip check is unchanged."""
+    Z = _correction([0.003, -0.002, 0.004], np.radians([0.1, -0.2, 0.15]))
+    tooled = planning_model(bare_xml, gripper(0.1327), {"right": Z})
+    model = planning_model(bare_xml, gripper(0.1327), {"right": Z}, joint_offsets={"left": D_LEFT})
+    q = NEUTRAL_Q + np.array([0.1, -0.1, 0.05, 0.1, 0.0, -0.1, 0.2])
+    for tip in ("gripper", "hand", "hand_camera"):
+        np.testing.assert_allclose(model.fk("left", q, tip), tooled.fk("left", q + D_LEFT, tip), atol=1e-12)
+        np.testing.assert_allclose(model.fk("right", q, tip), tooled.fk("right", q, tip), atol=1e-12)
+    np.testing.assert_array_equal(model.joint_offsets("left"), D_LEFT)
+    np.testing.assert_array_equal(model.mount_correction("right"), Z)
+    assert model.tool_offset("left") == 0.1327
+    checks = require_tool_frames_on_model(model, gripper(0.1327), "/robot_description")
+    assert all(abs(c.axial - FINGERTIP_M) < 1e-6 for c in checks)
+    np.testing.assert_array_equal(planning_model(bare_xml, gripper(0.1327), joint_offsets={}).joint_offsets("left"),
+                                  np.zeros(7))
+    with pytest.raises(ValueError):
+        planning_model("", gripper(0.0), joint_offsets={"left": np.zeros(6)})
+
+
 def test_a_bad_mount_correction_is_refused():
     with pytest.raises(ValueError):
         planning_model("", gripper(0.0), {"right": np.diag([1.0, 1.0, 2.0, 1.0])})

@@ -33,3 +33,15 @@ def test_a_bad_gripper_key_names_the_gripper_section():
 
 def test_main_exits_2_on_bad_parameters():
     assert ac.main(params={"controller": {"dealy": 0.1}}, source=SOURCE, init_node=lambda name: None) == 2
+
+
+def test_perception_parameters_as_the_mains(tmp_path):
+    """~perception as the main controller's (the hold watch plans both arms on one model); a typo
+    is refused, and an unreadable camera calibration in the improved mode stops the node (exit 2)."""
+    p = ac.AuxControllerParams.from_params({"perception": {"mode": "paper", "camera_calibration_file": "x"}}, SOURCE)
+    assert p.perception.mode == "paper" and p.perception.camera_calibration_file == "x"
+    with pytest.raises(ConfigError, match="moed") as err:
+        ac.AuxControllerParams.from_params({"perception": {"moed": "paper"}}, SOURCE)
+    assert err.value.source == f"{SOURCE} (perception)"
+    missing = {"perception": {"mode": "improved", "camera_calibration_file": str(tmp_path / "missing.yaml")}}
+    assert ac.main(params=missing, source=SOURCE, init_node=lambda name: None) == 2

@@ -221,3 +221,27 @@ def test_cancel_preempts_the_running_goal_only():
     assert handle.done.wait(5.0) and handle.states[-1] == GoalStatus.PREEMPTED
     result, text = handle.results[-1]
     assert result.failure == Failure.PREEMPTED and text.startswith("cancelled during phase lift")
+
+
+def test_perception_parameters_as_controllers_launch_loads_them():
+    """~perception is perception.yaml as the perception nodes get it (laid over the shipped file):
+    the controllers plan with its camera calibration's joint offsets; a typo there is refused."""
+    shipped = mc.MainControllerParams.from_params(shipped_config("grasp.yaml"), SOURCE).perception
+    assert shipped.mode == shipped_config("perception.yaml")["mode"] and shipped.camera_calibration_file == ""
+    given = dict(shipped_config("grasp.yaml"), perception=dict(shipped_config("perception.yaml"), mode="paper",
+                                                               camera_calibration_file="/tmp/cal.yaml"))
+    p = mc.MainControllerParams.from_params(given, SOURCE).perception
+    assert p.mode == "paper" and p.camera_calibration_file == "/tmp/cal.yaml"
+    with pytest.raises(ConfigError, match="camera_calibraton_file") as err:
+        mc.MainControllerParams.from_params({"perception": {"camera_calibraton_file": ""}}, SOURCE)
+    assert err.value.source == f"{SOURCE} (perception)"
+
+
+def test_main_exits_2_on_an_unreadable_camera_calibration_before_touching_the_robot(tmp_path, caplog):
+    missing = str(tmp_path / "missing.yaml")
+    started = []
+    with caplog.at_level(logging.CRITICAL):
+        code = mc.main(params={"perception": {"mode": "improved", "camera_calibration_file": missing}}, source=SOURCE,
+                       init_node=started.append, spin=lambda: pytest.fail("must not spin"))
+    assert code == nodes.EXIT_CONFIG_ERROR == 2 and started == ["main_controller"]
+    assert missing in caplog.text
