@@ -576,8 +576,11 @@ def test_local_ik_on_a_model_with_joint_offsets_answers_the_commanded_angles(mod
 def test_a_plan_with_joint_offsets_commands_the_urdfs_angles_minus_the_offsets(model, cfg, target):
     """The same grasp planned (a) on the model with the left arm's offsets d from the start q_s
     and (b) on the URDF from q_s + d (where that arm really is): (a)'s left arm is (b)'s minus d
-    at every phase's end, its grippers reach the same grasp poses, and the right arm is the same.
-    Commanding (b)'s angles, i.e. ignoring d, would put the left gripper millimetres off."""
+    at every sample of every phase, on the same time grid, its grippers reach the same grasp
+    poses, and the right arm is the same.
+    They are one problem in shifted angles (same seeds, same solver path: equal to 1e-15 here, no
+    joint limit active), so 1e-6 rad. Commanding (b)'s angles, i.e. ignoring d, would put the left
+    gripper 5.9 mm off at the grasp."""
     offset = model.with_joint_offsets({"left": D_LEFT})
     with_d = P.plan_grasp(target, offset, cfg.start_left, cfg.start_right, cfg)
     urdf = P.plan_grasp(target, model, cfg.start_left + D_LEFT, cfg.start_right, cfg)
@@ -585,8 +588,9 @@ def test_a_plan_with_joint_offsets_commands_the_urdfs_angles_minus_the_offsets(m
     np.testing.assert_allclose(with_d.grasp_left, urdf.grasp_left, atol=1e-9)
     np.testing.assert_allclose(with_d.grasp_right, urdf.grasp_right, atol=1e-9)
     for a, b in zip(with_d.phases, urdf.phases):
-        np.testing.assert_allclose(a.left[-1], b.left[-1] - D_LEFT, atol=2e-3, err_msg=a.name)
-        np.testing.assert_allclose(a.right[-1], b.right[-1], atol=2e-3, err_msg=a.name)
+        np.testing.assert_allclose(a.times, b.times, atol=1e-9, err_msg=a.name)
+        np.testing.assert_allclose(a.left, b.left - D_LEFT, atol=1e-6, err_msg=a.name)
+        np.testing.assert_allclose(a.right, b.right, atol=1e-6, err_msg=a.name)
     q_grasp = with_d.phase("descend").left[-1]
     np.testing.assert_allclose(model.fk("left", q_grasp + D_LEFT)[:3, 3], with_d.grasp_left[:3, 3], atol=POS_TOL_M)
     assert np.linalg.norm(model.fk("left", q_grasp)[:3, 3] - with_d.grasp_left[:3, 3]) > 3e-3
