@@ -77,6 +77,16 @@ controller:
   # not change. The retreat's plan moves the arm 0.01 rad in ~0.2 s, 0.02 rad in 0.3 s (its slow start).
   motion_watch_distance: 0.01    # [rad] (0: off)
   motion_watch_lag: 0.25         # [s]
+  # Rest compensation (improved mode; the paper's targets are grasped as the paper did): a position-mode joint
+  # rests a steady-state error off its command, the sag under the gravity its compensation misses (Rethink's JTAS
+  # "< 0.5 degrees/joint", above; the error model caps it at 0.008 rad). joint_states show it (the encoders see
+  # where the joint is), so once both arms stand at their pre-grasp poses the main controller measures each arm's
+  # error (the median of the joint states over rest_offset_wait, after the approach and any verification) and
+  # commands the rest of the grasp minus it (dualgrasp.control.plan.offset_phases: it enters over the descent,
+  # leaves over the return, so the start pose stays the planned one). A joint further off than rest_offset_max is
+  # not a sag (something holds the arm): no compensation, and a warning. 0 = off.
+  rest_offset_max: 0.0105        # [rad] (0.6 deg, above the 0.5 deg class)
+  rest_offset_wait: 0.3          # [s] of joint states at rest to take the median of
   ik: local                      # local (RobotModel) | service (Baxter IK service)
   # Arm alignment (issue 16): the file calibrate_arm_alignment writes, the right arm's poses as the left hand
   # camera sees them (a rigid correction Z in base, fitted from a tag on the right gripper). The main controller

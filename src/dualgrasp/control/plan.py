@@ -82,6 +82,7 @@ __all__ = [
     "RELEASE_PHASE_NAMES",
     "reverse_phase",
     "hold_phase",
+    "offset_phases",
 ]
 
 PHASE_NAMES = ("open", "approach", "descend", "close", "lift", "place", "lower", "release", "retreat", "return")
@@ -716,3 +717,56 @@ def hold_phase(name: str, q_left, q_right, gripper: str, duration: float, holdin
     ql, qr = check_vector(q_left, "q_left", 7), check_vector(q_right, "q_right", 7)
     times = np.array([0.0, check_positive(duration, "duration")])
     return Phase(name, times, np.stack([ql, ql]), np.stack([qr, qr]), ql[None], qr[None], gripper, holding)
+
+
+def _ramp(n: int, times: Optional[np.ndarray], rising: bool) -> np.ndarray:
+    """(n,) minimum-jerk weights from 0 to 1 (``rising``) or 1 to 0 over ``times`` (or over the
+    sample index when ``times`` is None, for a path's waypoints)."""
+    tau = np.linspace(0.0, 1.0, n) if times is None or times[-1] <= 0 else np.asarray(times, float) / times[-1]
+    s = minimum_jerk(tau)
+    return s if rising else 1.0 - s
+
+
+def offset_phases(phases: List[Phase], offsets: Mapping[str, np.ndarray],
+                  joint_limits: Mapping[str, Tuple[np.ndarray, np.ndarray]]) -> List[Phase]:
+    """``phases`` (the rest of a plan, at least two) with each arm's commands shifted by a
+    joint-space offset: ``offsets`` {side: (7,) [rad]} (a side not given: unchanged) enters over
+    the first phase (minimum-jerk in its time law, 0 at its start, where the arm stands, the full
+    offset at its end), is kept over the phases between, and leaves over the last one, so the
+    plan ends where it was planned to (the start pose: the next plan starts from there, no
+    creep). The added velocity is at most 1.9 x offset / phase duration (the minimum-jerk law's
+    peak), far below the joint limits for the sub-degree offsets this serves.
+
+    Why (the sequencer's rest compensation): a position-mode joint rests a steady-state error off
+    its command under the gravity its compensation misses; commanding the planned angles minus
+    the error measured at rest puts the arm where the plan wanted it.
+
+    Raises:
+        ValueError: fewer than two phases, an unknown side or an offset not (7,) finite.
+        PlanError: a shifted command outside the joint limits {side: (lower, upper)}.
+    """
+    if len(phases) < 2:
+        raise ValueError(f"offset_phases needs at least two phases (in and out), got {len(phases)}")
+    unknown = set(offsets) - {"left", "right"}
+    if unknown:
+        raise ValueError(f"offsets: unknown sides {sorted(unknown)}")
+    d = {side: check_vector(offsets.get(side, np.zeros(7)), f"offsets[{side}]", 7) for side in ("left", "right")}
+    last = len(phases) - 1
+    out = []
+    for i, phase in enumerate(phases):
+        shifted = {}
+        for side in ("left", "right"):
+            q, path = phase.arm(side), phase.path(side)
+            if i in (0, last):
+                w, wp = _ramp(len(q), phase.times, i == 0), _ramp(len(path), None, i == 0)
+            else:
+                w, wp = np.ones(len(q)), np.ones(len(path))
+            shifted[side] = (q + w[:, None] * d[side], path + wp[:, None] * d[side])
+            lower, upper = np.asarray(joint_limits[side][0], float), np.asarray(joint_limits[side][1], float)
+            outside = np.any((shifted[side][0] < lower) | (shifted[side][0] > upper), axis=0)
+            if np.any(outside):
+                raise PlanError(f"phase {phase.name}: the {side} arm's rest offset takes joint(s) "
+                                f"{[int(j) for j in np.flatnonzero(outside)]} outside their limits")
+        out.append(Phase(phase.name, phase.times, shifted["left"][0], shifted["right"][0], shifted["left"][1],
+                         shifted["right"][1], phase.gripper, phase.holding))
+    return out

@@ -31,6 +31,12 @@ angles: the phases then run ``correct`` (to the corrected pre-grasp poses), ``de
 ``return`` of the new plan and ``return_start`` (the first approach reversed)
 (:func:`corrected_phases`). ``GraspResult.verification`` holds the decision.
 
+Rest compensation (grasp.yaml ``controller.rest_offset_max`` / ``rest_offset_wait``, improved mode
+only): at the pre-grasp poses (after the approach and any verification) each arm's steady-state error
+(measured joint states minus the approach's commanded end, their median over ``rest_offset_wait``)
+is subtracted from the rest of the grasp (:func:`~dualgrasp.control.plan.offset_phases`: in over
+the descent, out over the return); ``GraspResult.rest_offsets`` holds what was applied.
+
 Everything it talks to is injected (executor, limbs, clock, the auxiliary's availability, the
 selection reset, feedback and preemption callbacks), so it runs without ROS. Results carry the
 human-readable reason and a typed :class:`~dualgrasp.control.outcomes.Failure`.
@@ -47,8 +53,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from dualgrasp.control.outcomes import Failure, PhaseOutcome
-from dualgrasp.control.plan import (GraspPlan, IKSolver, Phase, PlanTarget, hold_phase, plan_grasp, plan_joint_move,
-                                    plan_release, reverse_phase)
+from dualgrasp.control.plan import (GraspPlan, IKSolver, Phase, PlanTarget, hold_phase, offset_phases, plan_grasp,
+                                    plan_joint_move, plan_release, reverse_phase)
 from dualgrasp.control.safety import ControllerStatus
 from dualgrasp.control.settings import ControllerSettings, GraspPlanConfig
 from dualgrasp.control.verification import (VerificationError, VerificationSettings, VerificationStatus,
@@ -67,6 +73,8 @@ FeedbackCallback = Callable[[str, int, int], None]
 HOLDING_NOTE = " while holding the object (grippers left closed, arms stopped: call dualgrasp/release)"
 RECOVERED_NOTE = " (grippers opened, arms retreated to the pre-grasp poses)"
 RELEASE_HINT = "call dualgrasp/release (rosrun dualgrasp release) first"
+#: joint states read this often while measuring the rest offsets [s] (Baxter publishes them at 100 Hz)
+REST_SAMPLE_PERIOD = 0.01
 
 
 @dataclass(frozen=True)
@@ -96,6 +104,8 @@ class GraspResult:
     phase_start_skews: List[float] = field(default_factory=list)
     max_start_skew: float = 0.0
     verification: Optional[VerificationVerdict] = None  # the verification's decision (None: not verified)
+    #: {side: (7,) [rad]} added to the commands after the pre-grasp poses (None: no rest compensation)
+    rest_offsets: Optional[Dict[str, np.ndarray]] = None
 
     def record(self, phase: Phase, outcome: PhaseOutcome) -> None:
         self.phase_names.append(phase.name)
@@ -165,6 +175,8 @@ class GraspSequencer:
         #: {side: joint angles} the last motion that completed ended at, as commanded (None after a
         #: failure, a stop or before any motion): the reference the arms rest at (see _start_angles)
         self._commanded: Optional[Dict[str, np.ndarray]] = None
+        #: {phase name: the phase as run} of the running grasp (the recovery retreats along the descent run)
+        self._executed: Dict[str, Phase] = {}
         self.executor = executor
         self.left = left
         self.right = right
@@ -337,24 +349,31 @@ class GraspSequencer:
         if not self.aux_available():
             return self._failed(result, f"the auxiliary controller ({self.aux_name}) is not available",
                                 Failure.AUX_UNAVAILABLE)
-        if not self._verifying(mode):
+        self._executed = {}
+        verifying, compensating = self._verifying(mode), self._compensating(mode)
+        if not verifying and not compensating:
             run = self._run_phases(plan.phases, result, feedback, preempt_requested)
         else:
             run = self._run_phases(plan.phases[:2], result, feedback, preempt_requested, count=len(plan.phases))
             if run.ok:
                 if self._cancel.is_set() or preempt_requested():
                     self.executor.stop()
-                    run = _Run(False, "preempted before the verification (arms stopped)", Failure.PREEMPTED)
+                    what = "the verification" if verifying else f"phase {plan.phases[2].name}"
+                    run = _Run(False, f"preempted before {what} (arms stopped)", Failure.PREEMPTED)
                 else:
-                    feedback("verify", 2, len(plan.phases))
-                    verdict, rest, plan = self._verify(plan, msg, request)
-                    result.verification = verdict
-                    self.last_plan = plan
-                    if not verdict.accepted:
-                        self._reset_selection()
-                        return self._failed(result, verdict.reason + " (arms stopped at the pre-grasp poses)",
-                                            verdict.failure)
-                    self.log.info("%s", verdict.reason)
+                    rest = plan.phases[2:]
+                    if verifying:
+                        feedback("verify", 2, len(plan.phases))
+                        verdict, rest, plan = self._verify(plan, msg, request)
+                        result.verification = verdict
+                        self.last_plan = plan
+                        if not verdict.accepted:
+                            self._reset_selection()
+                            return self._failed(result, verdict.reason + " (arms stopped at the pre-grasp poses)",
+                                                verdict.failure)
+                        self.log.info("%s", verdict.reason)
+                    if compensating:
+                        rest = self._compensate_rest(rest, result)
                     run = self._run_phases(rest, result, feedback, preempt_requested, start=2,
                                            count=2 + len(rest))
         self._reset_selection()
@@ -392,7 +411,58 @@ class GraspSequencer:
             self.log.info("phase %s done in %.2f s (start skew %.1f ms)", phase.name, outcome.duration,
                           1000 * outcome.start_skew)
             self._commanded = {"left": np.array(phase.left[-1], float), "right": np.array(phase.right[-1], float)}
+            self._executed[phase.name] = phase
         return _Run(True)
+
+    def _compensating(self, mode: str) -> bool:
+        """Rest compensation is on (``rest_offset_max`` > 0) and the targets are not the paper
+        mode's (whose grasp stays the paper's)."""
+        return self.settings.rest_offset_max > 0 and mode != "paper"
+
+    def rest_offsets(self, commanded: Dict[str, np.ndarray]) -> Optional[Dict[str, np.ndarray]]:
+        """{side: commanded - measured (7,) [rad]}: what to add to each arm's commands so that it
+        rests where they say, from the median of its joint states over ``rest_offset_wait`` at rest
+        (``commanded``: where the last phase ended). None, with a warning, when a joint is further
+        off than ``rest_offset_max`` (not a sag: something holds or pushes the arm)."""
+        s = self.settings
+        samples: Dict[str, list] = {"left": [], "right": []}
+        end = self.clock.now() + s.rest_offset_wait
+        while True:
+            samples["left"].append(np.asarray(self.left.joint_positions(), float))
+            samples["right"].append(np.asarray(self.right.joint_positions(), float))
+            now = self.clock.now()
+            if now >= end:
+                break
+            self.clock.sleep_until(min(end, now + REST_SAMPLE_PERIOD))
+        offsets = {side: np.asarray(commanded[side], float) - np.median(np.stack(samples[side]), axis=0)
+                   for side in ("left", "right")}
+        worst = {side: float(np.max(np.abs(d))) for side, d in offsets.items()}
+        if max(worst.values()) > s.rest_offset_max:
+            side = max(worst, key=worst.get)
+            self.log.warning("rest compensation skipped: the %s arm rests %.4f rad off its command at joint %d "
+                             "(> rest_offset_max %.4f rad: not a sag)", side, worst[side],
+                             int(np.argmax(np.abs(offsets[side]))), s.rest_offset_max)
+            return None
+        return offsets
+
+    def _compensate_rest(self, rest: List[Phase], result: GraspResult) -> List[Phase]:
+        """``rest`` (the phases after the pre-grasp poses) shifted by the arms' rest offsets
+        (:meth:`rest_offsets`, recorded in ``result``); unchanged when there is nothing to
+        compensate (an ideal arm), the offsets were refused, or the shift leaves the joint limits."""
+        if self._commanded is None or len(rest) < 2:
+            return rest
+        offsets = self.rest_offsets(self._commanded)
+        if offsets is None or all(not np.any(d) for d in offsets.values()):
+            return rest
+        try:
+            shifted = offset_phases(rest, offsets, {s: self.model.joint_limits(s)[:2] for s in ("left", "right")})
+        except PlanError as exc:
+            self.log.warning("rest compensation skipped: %s", exc)
+            return rest
+        result.rest_offsets = offsets
+        self.log.info("rest compensation: left %s, right %s mrad", *(
+            "[" + ", ".join(f"{1000 * v:+.2f}" for v in offsets[s]) + "]" for s in ("left", "right")))
+        return shifted
 
     def _start_angles(self) -> Tuple[np.ndarray, np.ndarray]:
         """The joint angles a new plan starts from (and its return phase ends at): the angles the
@@ -423,7 +493,7 @@ class GraspSequencer:
         Returns the note appended to the failure reason."""
         q_l, q_r = self.left.joint_positions(), self.right.joint_positions()
         phases = [hold_phase("recover_open", q_l, q_r, "open", self.config.gripper_hold_duration),
-                  reverse_phase(plan.phase("descend"), "recover_retreat")]
+                  reverse_phase(self._executed.get("descend") or plan.phase("descend"), "recover_retreat")]
         run = self._run_phases(phases, GraspResult())
         if run.ok:
             return RECOVERED_NOTE

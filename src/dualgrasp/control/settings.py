@@ -208,6 +208,8 @@ class ControllerSettings:
     max_command_gap: float
     pace_lead: float
     pace_max_step: float
+    rest_offset_max: float
+    rest_offset_wait: float
     arm_alignment_file: str
 
     def __post_init__(self):

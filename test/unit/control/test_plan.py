@@ -507,3 +507,56 @@ def test_service_ik_is_asked_in_the_robots_urdf_when_the_arm_is_corrected():
     with pytest.raises(ValueError, match="base_corrections"):
         service_ik_solver({"right": RecordingIKClient("right", q, asked)},
                           base_corrections={"right": np.diag([1.0, 2.0, 1.0, 1.0])})
+
+
+# ----------------------------------------------------------------------------- offset_phases
+OFFSET = {"left": np.array([0.0, -0.004, 0.0, 0.003, 0.0, -0.002, 0.0]),
+          "right": np.array([0.0, -0.005, 0.0, 0.002, 0.0, 0.0, 0.0])}
+
+
+def _arm_limits(model):
+    return {s: model.joint_limits(s)[:2] for s in ("left", "right")}
+
+
+def test_offset_phases_enter_over_the_first_phase_and_leave_over_the_last(model, plan):
+    rest = plan.phases[2:]  # descend .. return, as the sequencer runs them after the pre-grasp poses
+    shifted = P.offset_phases(rest, OFFSET, _arm_limits(model))
+    assert [p.name for p in shifted] == [p.name for p in rest]
+    for side in ("left", "right"):
+        d = OFFSET[side]
+        first, last = shifted[0].arm(side), shifted[-1].arm(side)
+        np.testing.assert_allclose(first[0], rest[0].arm(side)[0], atol=1e-15)       # the arm stands there
+        np.testing.assert_allclose(first[-1], rest[0].arm(side)[-1] + d, atol=1e-15)
+        for s_phase, p in zip(shifted[1:-1], rest[1:-1]):
+            np.testing.assert_allclose(s_phase.arm(side), p.arm(side) + d, atol=1e-15)
+            np.testing.assert_allclose(s_phase.path(side), p.path(side) + d, atol=1e-15)
+        np.testing.assert_allclose(last[0], rest[-1].arm(side)[0] + d, atol=1e-15)
+        np.testing.assert_allclose(last[-1], rest[-1].arm(side)[-1], atol=1e-15)   # the planned start pose
+        np.testing.assert_allclose(shifted[-1].path(side)[-1], rest[-1].path(side)[-1], atol=1e-15)
+        # the phases still chain, and the added velocity stays within the minimum-jerk bound
+        for prev, nxt in zip(shifted, shifted[1:]):
+            np.testing.assert_allclose(nxt.arm(side)[0], prev.arm(side)[-1], atol=1e-12)
+        for phase, p in ((shifted[0], rest[0]), (shifted[-1], rest[-1])):
+            added = phase.arm(side) - p.arm(side)
+            rate = np.abs(np.diff(added, axis=0)) / np.diff(phase.times)[:, None]
+            assert np.all(rate <= 1.9 * np.abs(d) / phase.duration + 1e-12)
+    assert [(p.gripper, p.holding) for p in shifted] == [(p.gripper, p.holding) for p in rest]
+
+
+def test_offset_phases_refuse_bad_input_and_leaving_the_joint_limits(model, plan):
+    rest = plan.phases[2:]
+    with pytest.raises(ValueError, match="at least two phases"):
+        P.offset_phases(rest[:1], OFFSET, _arm_limits(model))
+    with pytest.raises(ValueError, match="unknown sides"):
+        P.offset_phases(rest, {"middle": np.zeros(7)}, _arm_limits(model))
+    with pytest.raises(ValueError):
+        P.offset_phases(rest, {"left": np.full(7, np.nan)}, _arm_limits(model))
+    lower, upper = model.joint_limits("left")[:2]
+    q_lift_end = plan.phase("lift").left[-1]
+    tight = dict(_arm_limits(model), left=(lower, np.maximum(q_lift_end + 0.001, np.max(rest[0].left, axis=0))))
+    with pytest.raises(P.PlanError, match="the left arm's rest offset takes joint"):
+        P.offset_phases(rest, {"left": np.full(7, 0.01)}, tight)
+    # one side only: the other arm's commands are unchanged
+    only = P.offset_phases(rest, {"left": OFFSET["left"]}, _arm_limits(model))
+    for s_phase, p in zip(only, rest):
+        np.testing.assert_array_equal(s_phase.right, p.right)

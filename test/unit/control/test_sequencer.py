@@ -38,9 +38,9 @@ def plan(model, config):
     return plan_grasp(TARGET, model, config.start_left, config.start_right, config)
 
 
-def target_array(stamp, target=TARGET, confidence=1.0):
+def target_array(stamp, target=TARGET, confidence=1.0, mode="improved"):
     """A dualgrasp/GraspTargetArray with one selected target (the localizer marks the only object)."""
-    msg = GraspTargetArray(mode="improved", selected=0)
+    msg = GraspTargetArray(mode=mode, selected=0)
     msg.header.stamp = rospy.Time.from_sec(stamp)
     t = GraspTarget(index=0, marker_ids=[0, 1], left_id=0, right_id=1, left_yaw=target.left_yaw,
                     right_yaw=target.right_yaw, width=target.width, confidence=confidence,
@@ -79,21 +79,38 @@ class ScriptedExecutor:
         self.stops += 1
 
 
-class Rig:
-    """A sequencer on fakes; ``events`` records feedback and selection resets in order."""
+class SaggingLimb(FakeLimb):
+    """A loaded arm: its joint states read ``sag`` [rad] off where it was commanded (the encoders
+    see where it rests): a (7,) vector, or a scalar for the shoulder's s1 and 0.7 of it at e1."""
 
-    def __init__(self, model, config, script=None, aux_available=True, left_q=None, targets=True, reset=True):
+    def __init__(self, *args, sag=0.0014, **kwargs):
+        super().__init__(*args, **kwargs)
+        sag = np.asarray(sag, float)
+        self.sag = sag if sag.shape == (7,) else np.array([0.0, sag, 0.0, 0.7 * sag, 0.0, 0.0, 0.0])
+
+    def joint_positions(self):
+        return super().joint_positions() + self.sag
+
+
+class Rig:
+    """A sequencer on fakes; ``events`` records feedback and selection resets in order. ``sag``
+    {side: (7,)}: the limbs rest that far off their commands (:class:`SaggingLimb`)."""
+
+    def __init__(self, model, config, script=None, aux_available=True, left_q=None, targets=True, reset=True,
+                 settings=None, sag=None, mode="improved"):
         self.clock = FakeClock()
-        self.left = FakeLimb("left", q=config.start_left if left_q is None else left_q, clock=self.clock)
-        self.right = FakeLimb("right", q=config.start_right, clock=self.clock)
+        sag = dict(sag or {})
+        self.left = SaggingLimb("left", q=config.start_left if left_q is None else left_q, clock=self.clock,
+                                sag=sag.get("left", np.zeros(7)))
+        self.right = SaggingLimb("right", q=config.start_right, clock=self.clock, sag=sag.get("right", np.zeros(7)))
         self.executor = ScriptedExecutor(self.left, self.right, script)
         self.events = []
         self.seq = GraspSequencer(self.executor, self.left, self.right, model, config,
-                                  ControllerSettings.from_dict({}), local_ik_solver(model), self.clock,
+                                  ControllerSettings.from_dict(settings or {}), local_ik_solver(model), self.clock,
                                   lambda: aux_available, (lambda: self.events.append("reset")) if reset else None,
                                   aux_name=AUX_NAME)
         if targets:
-            self.seq.on_targets(target_array(self.clock.now()))
+            self.seq.on_targets(target_array(self.clock.now(), mode=mode))
 
     def grasp(self, request=GraspRequest(), preempt_at=None):
         def feedback(name, i, n):
@@ -157,6 +174,73 @@ def test_gripper_miss_at_close_opens_both_and_retreats(model, config, plan):
     np.testing.assert_allclose(retreat.left, descend.left[::-1], atol=1e-9)
     np.testing.assert_allclose(retreat.right, descend.right[::-1], atol=1e-9)
     assert rig.executor.stops == 0
+
+
+SAG = {"left": np.array([0.0, 0.004, 0.0, -0.003, 0.0, 0.002, 0.0]),
+       "right": np.array([0.0, 0.005, 0.0, -0.002, 0.0, 0.001, 0.0])}
+
+
+def sagged_plan(model, config, sag):
+    """The plan a sagging rig's first grasp makes: from the measured angles (nothing commanded yet)."""
+    return plan_grasp(TARGET, model, config.start_left + sag["left"], config.start_right + sag["right"], config)
+
+
+def test_rest_compensation_commands_the_rest_of_the_grasp_minus_the_measured_sag(model, config):
+    rig = Rig(model, config, sag=SAG)
+    plan = sagged_plan(model, config, SAG)
+    t0 = rig.clock.now()
+    result = rig.grasp()
+    assert result.success and result.phase_names == list(PHASE_NAMES)
+    for side in ("left", "right"):
+        np.testing.assert_allclose(result.rest_offsets[side], -SAG[side], atol=1e-12)
+    ran = {p.name: p for p in rig.executor.phases}
+    for side in ("left", "right"):
+        # the descent starts where the approach ended (the arm stands there) and ends at the plan minus the sag
+        np.testing.assert_allclose(ran["descend"].arm(side)[0], plan.phase("descend").arm(side)[0], atol=1e-12)
+        np.testing.assert_allclose(ran["descend"].arm(side)[-1], plan.phase("descend").arm(side)[-1] - SAG[side],
+                                   atol=1e-12)
+        for name in ("close", "lift", "place", "lower", "release", "retreat"):
+            np.testing.assert_allclose(ran[name].arm(side), plan.phase(name).arm(side) - SAG[side], atol=1e-12)
+        # the return ends at the planned start pose: the next plan starts there (no creep)
+        np.testing.assert_allclose(ran["return"].arm(side)[-1], plan.phase("return").arm(side)[-1], atol=1e-12)
+    # the sag was measured at rest for rest_offset_wait (the fake executor takes no clock time)
+    assert rig.clock.now() - t0 == pytest.approx(ControllerSettings.from_dict({}).rest_offset_wait)
+    np.testing.assert_allclose(rig.seq._start_angles()[0], plan.phase("return").left[-1], atol=1e-12)
+
+
+@pytest.mark.parametrize("rig_kw", [dict(mode="paper"), dict(settings={"rest_offset_max": 0.0})])
+def test_rest_compensation_off_for_the_paper_mode_or_by_setting(model, config, rig_kw):
+    rig = Rig(model, config, sag=SAG, **rig_kw)
+    plan = sagged_plan(model, config, SAG)
+    t0 = rig.clock.now()
+    result = rig.grasp()
+    assert result.success and result.rest_offsets is None
+    for ran, planned in zip(rig.executor.phases, plan.phases):
+        np.testing.assert_allclose(ran.left, planned.left, atol=1e-12)
+    assert rig.clock.now() == t0  # no measurement
+
+
+def test_a_rest_error_beyond_the_bound_is_not_compensated(model, config, caplog):
+    far = {"left": np.array([0.0, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0]), "right": np.zeros(7)}
+    rig = Rig(model, config, sag=far)
+    plan = sagged_plan(model, config, far)
+    result = rig.grasp()
+    assert result.success and result.rest_offsets is None
+    for ran, planned in zip(rig.executor.phases, plan.phases):
+        np.testing.assert_allclose(ran.left, planned.left, atol=1e-12)
+    assert "rest compensation skipped: the left arm rests 0.0200 rad off its command at joint 1" in caplog.text
+
+
+def test_gripper_miss_retreats_along_the_compensated_descent(model, config):
+    miss = failed("phase close: left gripper missed the object (closed on nothing)", Failure.GRIPPER_MISSED)
+    rig = Rig(model, config, script={"close": miss}, sag=SAG)
+    plan = sagged_plan(model, config, SAG)
+    result = rig.grasp()
+    assert result.reason == miss.reason + RECOVERED_NOTE
+    ran = {p.name: p for p in rig.executor.phases}
+    np.testing.assert_allclose(ran["recover_retreat"].left, ran["descend"].left[::-1], atol=1e-12)
+    np.testing.assert_allclose(ran["recover_retreat"].left[0], plan.phase("descend").left[-1] - SAG["left"],
+                               atol=1e-12)
 
 
 def test_failed_recovery_is_reported(model, config):
@@ -475,17 +559,6 @@ def test_the_heartbeat_status_names_the_task_also_between_phases(model, config):
     assert rig.seq.status().task == ""
     del rig.executor.status  # an executor without a status: idle, with the task
     assert rig.seq.status() == ControllerStatus()
-
-
-class SaggingLimb(FakeLimb):
-    """A loaded arm: it rests ``sag`` [rad] below where it was commanded (the encoders see it)."""
-
-    def __init__(self, *args, sag=0.0014, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.sag = np.array([0.0, sag, 0.0, 0.7 * sag, 0.0, 0.0, 0.0])
-
-    def joint_positions(self):
-        return super().joint_positions() + self.sag
 
 
 def test_consecutive_grasps_start_from_the_commanded_angles_not_the_sagged_ones(model, config):
