@@ -138,29 +138,47 @@ class HandCamera:
     """The hand camera perception uses: ``T_hand_camera`` (4, 4) the optical frame in
     ``left_hand``, ``camera`` its intrinsics (the full sensor's image), ``source`` (how it was
     obtained), ``errors`` (hand_eye_experiment.camera_errors of a calibration: mm, deg, px, %),
-    ``gates`` (what the hand camera calibration's shipped gates said: "pass" or a refusal)."""
+    ``gates`` (what the hand camera calibration's shipped gates said: "pass" or a refusal),
+    ``joint_offsets`` (7,) [rad]: the left arm's joint zero offsets calibrated with it (zeros:
+    none), which perception places the camera with and the controllers plan the left arm with."""
 
     T_hand_camera: np.ndarray
     camera: CameraModel
     source: str
     errors: Dict[str, float] = field(default_factory=dict)
     gates: str = ""
+    joint_offsets: np.ndarray = field(default_factory=lambda: np.zeros(7))
+
+    def left_model(self, nominal: RobotModel) -> RobotModel:
+        """The model the left arm is planned on and the camera placed with: the URDF, with the
+        calibrated joint zero offsets when there are any."""
+        d = np.asarray(self.joint_offsets, float)
+        return nominal.with_joint_offsets({"left": d}) if np.any(d) else nominal
+
+    def camera_in_base(self, nominal: RobotModel, q_left) -> np.ndarray:
+        """``T_base_camera`` (4, 4) as perception has it with the left arm at encoder angles ``q_left``."""
+        return self.left_model(nominal).fk("left", q_left, tip="hand") @ self.T_hand_camera
 
 
-def calibrate_hand_camera_for(profile: str, seed: int, n_views: int = 15) -> HandCamera:
+def calibrate_hand_camera_for(profile: str, seed: int, n_views: int = 15,
+                              joint_offsets: Sequence[str] = ()) -> HandCamera:
     """The simulated hand camera calibration of the robot (``profile``, ``seed``) with ``n_views``
-    views and the shipped settings (hand_eye_experiment.simulate_session + calibrate_session); a
+    views and the shipped settings (hand_eye_experiment.simulate_session + calibrate_session),
+    estimating the zeros of the left arm's ``joint_offsets`` (joint names) too when given; a
     calibration the shipped gates refuse is redone with the gates off (``gates`` says so)."""
     session = simulate_session(profile, seed, n_views)
     shipped = load_hand_eye_settings()
+    if joint_offsets:
+        shipped = dataclasses.replace(shipped, joint_offsets=tuple(joint_offsets))
     result = calibrate_session(session, n_views, shipped)
     gates = "pass"
     if result.calibration is None:
         gates = result.refusal.split(":")[0]
         result = calibrate_session(session, n_views, shipped.with_gates_off())
     cal = result.calibration
-    return HandCamera(cal.T_hand_camera, cal.camera, f"hand camera calibration, {n_views} views", dict(result.after),
-                      gates)
+    d = np.zeros(7) if cal.joint_offsets is None else cal.joint_offsets.arm_offsets()
+    source = f"hand camera calibration, {n_views} views" + (" + left joint zeros" if joint_offsets else "")
+    return HandCamera(cal.T_hand_camera, cal.camera, source, dict(result.after), gates, d)
 
 
 def perfect_hand_camera(robot: TrueRobot, camera: CameraModel) -> HandCamera:
@@ -234,7 +252,7 @@ def simulate_alignment_session(profile: str, seed: int, n_views: int = 25, camer
     q_right = np.asarray(plan.start_right if start_right is None else start_right, float)
     q_view = settle(robot, "left", q_left)
     T_cam_true = robot.pose("left", q_view, tip="hand_camera")
-    T_cam_tf = robot.nominal_pose("left", q_view, tip="hand") @ camera.T_hand_camera
+    T_cam_tf = camera.camera_in_base(nominal, q_view)
     visible = tag_visibility(camera.camera, T_cam_tf, settings.tag.size, settings.border_margin_px)
     presentation = load_presentation_settings(**{**dict(presentation_overrides or {}), "count": int(n_views)})
     poses = generate_presentation_poses(nominal, T_cam_tf, settings.T_gripper_tag_nominal, presentation, q_right,
@@ -367,16 +385,17 @@ class GraspBench:
             raise KinematicsError("no grasp geometry is reachable by both arms")
         self.believed_left, self.believed_right, left_tips = [], [], []
         self.believe: List[np.ndarray] = []     # per geometry: believed point = B @ true point
+        left_model = camera.left_model(self.nominal)
         for g in self.geometries:
-            q_pre = settle(robot, "left", _ik(self.nominal, "left", _down(g.p_left + [0.0, 0.0, h]), start_left))
+            q_pre = settle(robot, "left", _ik(left_model, "left", _down(g.p_left + [0.0, 0.0, h]), start_left))
             T_true = robot.pose("left", q_pre, tip="hand_camera")
-            T_believed = robot.nominal_pose("left", q_pre, tip="hand") @ camera.T_hand_camera
+            T_believed = camera.camera_in_base(self.nominal, q_pre)
             B = T_believed @ invert_transform(T_true)
             self.believe.append(B)
             pl, pr = B[:3, :3] @ g.p_left + B[:3, 3], B[:3, :3] @ g.p_right + B[:3, 3]
             self.believed_left.append(pl)
             self.believed_right.append(pr)
-            q = settle(robot, "left", _ik(self.nominal, "left", _down(pl), q_pre))
+            q = settle(robot, "left", _ik(left_model, "left", _down(pl), q_pre))
             left_tips.append(robot.pose("left", q)[:3, 3])
         self.left_tips = np.array(left_tips)
 
