@@ -27,7 +27,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 import numpy as np  # noqa: E402
 
-from dualgrasp.perception.hand_eye import CalibrationRefused, check_quality, load_hand_eye_settings  # noqa: E402
+from dualgrasp.perception.hand_eye import (CalibrationRefused, check_joint_offsets, check_quality,  # noqa: E402
+                                           load_hand_eye_settings)
 from dualgrasp.sim.errors import load_profile  # noqa: E402
 from dualgrasp.sim.hand_eye_experiment import (calibrate_session, default_calibration_error,  # noqa: E402
                                                simulate_session)
@@ -35,6 +36,8 @@ from dualgrasp.sim.hand_eye_experiment import (calibrate_session, default_calibr
 TARGETS = {"baxter": {"xyz_mm": 2.0, "rot_deg": 0.2, "floor_ratio": 1.5},
            "ideal": {"xyz_mm": 0.3, "rot_deg": 0.05}}
 PP_TARGET_PX, FOCAL_TARGET_PCT, TARGET_VIEWS = 0.5, 0.1, 15
+#: the left arm joints whose zeros the joint-offset runs estimate (s0, w2: not identifiable from a board)
+JOINT_OFFSETS = ("left_s1", "left_e0", "left_e1", "left_w0", "left_w1")
 
 
 def gate_verdict(result, shipped):
@@ -50,10 +53,23 @@ def gate_verdict(result, shipped):
     return "pass"
 
 
-def run(profiles, seeds, views, refine_views):
+def joint_offset_verdict(result, shipped):
+    """The shipped gates (with the joint-offset ones) on a run that estimated the joint zeros."""
+    verdict = gate_verdict(result, shipped)
+    if verdict != "pass" or result.calibration is None or result.calibration.joint_fit is None:
+        return verdict
+    try:
+        check_joint_offsets(result.calibration.joint_fit, shipped)
+    except CalibrationRefused as exc:
+        return exc.reason.value
+    return "pass"
+
+
+def run(profiles, seeds, views, refine_views, joint_offset_views=()):
     shipped = load_hand_eye_settings()
     open_gates = shipped.with_gates_off()
     refined = dataclasses.replace(open_gates, refine_jointly=True)
+    with_zeros = dataclasses.replace(shipped, joint_offsets=JOINT_OFFSETS)
     rows = []
     for profile in profiles:
         for seed in seeds:
@@ -76,6 +92,15 @@ def run(profiles, seeds, views, refine_views):
                 if n in refine_views:
                     rr = calibrate_session(session, n, refined)
                     row["refined"] = rr.after
+                if n in joint_offset_views:
+                    rj = calibrate_session(session, n, with_zeros.with_gates_off())
+                    row["joint_offsets"] = {"after": rj.after, "recovery": rj.extras.get("joint_offsets"),
+                                            "gates": joint_offset_verdict(rj, with_zeros),
+                                            "rms_px": rj.calibration.joint_fit.rms_after_px}
+                    print(f"  with the joint zeros: camera spread {r.after['spread_mm']:.3f} mm "
+                          f"{r.after['spread_deg']:.3f} deg -> {rj.after['spread_mm']:.3f} mm "
+                          f"{rj.after['spread_deg']:.3f} deg; zeros error "
+                          f"{np.round(rj.extras['joint_offsets']['error_deg'], 4).tolist()} deg", flush=True)
                 rows.append(row)
                 print(f"{profile} seed {seed} views {n}: after {r.after.get('xyz_mm', float('nan')):.3f} mm "
                       f"{r.after.get('rot_deg', float('nan')):.3f} deg, floor {r.floor['xyz_mm']:.3f} mm "
@@ -232,6 +257,7 @@ def write_markdown(rows, path, seeds, views, wall_s):
                     f"{_stat(sel, 'refined', 'xyz_mm', med):.3f} / {_stat(sel, 'refined', 'rot_deg', med):.3f} / "
                     f"{_stat(sel, 'refined', 'pp_px', med):.3f} ({_stat(sel, 'refined', 'pp_px', mx):.3f}) / "
                     f"{_stat(sel, 'refined', 'focal_pct', med):.4f} ({_stat(sel, 'refined', 'focal_pct', mx):.4f}) |")
+    lines += _joint_offset_section(rows)
     plane = [r["plane_error_mm"] for r in rows if r["profile"] == "baxter" and "plane_error_mm" in r]
     at = [r for r in rows if r["profile"] == "baxter" and r["views"] == TARGET_VIEWS and r["after"]]
     above = [r for r in at if r["floor"]["rot_deg"] > TARGETS["baxter"]["rot_deg"]]
@@ -264,12 +290,54 @@ def write_markdown(rows, path, seeds, views, wall_s):
     path.write_text("\n".join(lines) + "\n")
 
 
+def _joint_offset_section(rows):
+    jz = [r for r in rows if r.get("joint_offsets") and r["after"]]
+    if not jz:
+        return []
+    lines = ["", "## With the left arm's joint zeros (`estimation.joint_offsets: [left_s1, left_e0, left_e1, "
+             "left_w0, left_w1]`)", "",
+             "The same sessions, also estimating the zeros of five left arm joints with the camera in the hand and "
+             "the board (perception.hand_eye.estimate_joint_offsets; s0 and w2 cannot be told from the board's pose "
+             "and the camera's). Perception then places the camera from tf's links with the zeros moved, and the "
+             "controllers plan the left arm with them. *camera spread*: the camera's error in base about its mean "
+             "over the views (the part that changes with the arm's pose, which neither the left arm, planned "
+             "through the same chain, nor a rigid correction of the right arm takes); *zeros error*: the largest "
+             "|estimated - true| of the five per robot. Medians over the seeds, worst in brackets.", "",
+             "| profile | views | camera spread mm / deg: without -> with | camera-to-hand mm / deg: without -> with "
+             "| zeros error deg | zeros sd deg | joint-fit RMS px | shipped gates |",
+             "|---|---|---|---|---|---|---|---|"]
+    for profile in ("baxter", "ideal"):
+        for n in sorted({r["views"] for r in jz}):
+            sel = [r for r in jz if r["profile"] == profile and r["views"] == n]
+            if not sel:
+                continue
+            after = [r["joint_offsets"]["after"] for r in sel]
+            err = [max(abs(v) for v in r["joint_offsets"]["recovery"]["error_deg"]) for r in sel]
+            sd = [max(r["joint_offsets"]["recovery"]["sd_deg"]) for r in sel]
+            gates = [r["joint_offsets"]["gates"] for r in sel]
+            verdict = ", ".join(f"{g} {gates.count(g)}" for g in sorted(set(gates)))
+            spread = (f"{_stat(sel, 'after', 'spread_mm', med):.3f} ({_stat(sel, 'after', 'spread_mm', mx):.3f}) / "
+                      f"{_stat(sel, 'after', 'spread_deg', med):.3f} -> {med([a['spread_mm'] for a in after]):.3f} "
+                      f"({mx([a['spread_mm'] for a in after]):.3f}) / {med([a['spread_deg'] for a in after]):.3f}")
+            mount = (f"{_stat(sel, 'after', 'xyz_mm', med):.3f} / {_stat(sel, 'after', 'rot_deg', med):.3f} -> "
+                     f"{med([a['xyz_mm'] for a in after]):.3f} / {med([a['rot_deg'] for a in after]):.3f}")
+            rms = med([r["joint_offsets"]["rms_px"] for r in sel])
+            lines.append(f"| {profile} | {n} | {spread} | {mount} | {med(err):.4f} ({mx(err):.4f}) | {med(sd):.4f} | "
+                         f"{rms:.3f} | {verdict} |")
+    lines += ["", "The camera-to-hand error *with* is against the true camera on the hand: a w2 zero offset is a "
+              "rotation of the hand that the camera-to-hand takes (so its rotation stays off by about that much), "
+              "and an s0 offset turns the whole arm like its mount does."]
+    return lines
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--views", type=int, nargs="+", default=[5, 10, 15, 25])
     ap.add_argument("--profiles", nargs="+", default=["baxter", "ideal"])
     ap.add_argument("--refine-views", type=int, nargs="*", default=[15])
+    ap.add_argument("--joint-offset-views", type=int, nargs="*", default=[10, 15, 25],
+                    help="view counts also calibrated with the left joint zeros (estimation.joint_offsets)")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "hand_camera_calibration.md"))
     ap.add_argument("--from-json", action="store_true", help="rewrite the markdown from the .json beside --out")
     args = ap.parse_args(argv)
@@ -279,7 +347,8 @@ def main(argv=None):
         data = json.loads(out.with_suffix(".json").read_text())
         rows, wall = (data, float("nan")) if isinstance(data, list) else (data["rows"], data["wall_s"])
     else:
-        rows = run(args.profiles, args.seeds, sorted(args.views), set(args.refine_views))
+        rows = run(args.profiles, args.seeds, sorted(args.views), set(args.refine_views),
+                   set(args.joint_offset_views))
         wall = time.time() - t0
         out.parent.mkdir(parents=True, exist_ok=True)
         out.with_suffix(".json").write_text(json.dumps({"rows": rows, "wall_s": wall}, indent=1, default=float))

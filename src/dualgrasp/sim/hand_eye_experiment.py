@@ -146,7 +146,9 @@ def camera_errors(T_hand_camera: np.ndarray, camera: CameraModel, truth: Calibra
     """Errors of a camera-in-hand and intrinsics against the truth: ``xyz_mm``, ``rot_deg``
     (camera-in-hand), ``base_mm``/``base_deg`` (RMS over the views of tf hand @ camera-in-hand
     vs the true camera pose; with ``joint_offsets``, the hand placed with them as perception
-    does), ``pp_px`` (principal point distance), ``focal_pct`` (largest of fx, fy relative
+    does), ``spread_mm``/``spread_deg`` (RMS over the views of that error about its mean: the part
+    that changes with the arm's pose; a constant error, e.g. the arm's mount, is the same for the
+    camera and the arm's gripper and for the arm alignment a rigid correction), ``pp_px`` (principal point distance), ``focal_pct`` (largest of fx, fy relative
     errors)."""
     dt, dr = pose_error(T_hand_camera, truth.T_hand_camera)
     if joint_offsets is None:
@@ -154,10 +156,19 @@ def camera_errors(T_hand_camera: np.ndarray, camera: CameraModel, truth: Calibra
     else:
         hands = [c.restricted(joint_offsets.joints).pose(joint_offsets.offsets_rad) for c in truth.chains]
     base = [pose_error(H @ T_hand_camera, T) for H, T in zip(hands, truth.T_base_camera_true)]
+    # the part of the camera's error in base that changes with the arm's pose: what neither the left
+    # arm (planned through the same chain) nor a rigid correction of the right arm can take
+    E = [H @ T_hand_camera @ invert_transform(T) for H, T in zip(hands, truth.T_base_camera_true)]
+    E_mean = np.eye(4)
+    E_mean[:3, :3] = Rotation.from_matrix(np.array([e[:3, :3] for e in E])).mean().as_matrix()
+    E_mean[:3, 3] = np.mean([e[:3, 3] for e in E], axis=0)
+    spread = [pose_error(e, E_mean) for e in E]
     tc = truth.true_camera
     return {"xyz_mm": 1e3 * dt, "rot_deg": math.degrees(dr),
             "base_mm": 1e3 * math.sqrt(float(np.mean([b[0] ** 2 for b in base]))),
             "base_deg": math.degrees(math.sqrt(float(np.mean([b[1] ** 2 for b in base])))),
+            "spread_mm": 1e3 * math.sqrt(float(np.mean([b[0] ** 2 for b in spread]))),
+            "spread_deg": math.degrees(math.sqrt(float(np.mean([b[1] ** 2 for b in spread])))),
             "pp_px": float(math.hypot(camera.cx - tc.cx, camera.cy - tc.cy)),
             "focal_pct": 100.0 * max(abs(camera.fx / tc.fx - 1.0), abs(camera.fy / tc.fy - 1.0))}
 

@@ -71,3 +71,17 @@ def test_correction_difference_at_the_points():
     # at the origin 1 mm; 1 m out along x the rotation adds 1.745 mm along y
     assert d["mm"] == pytest.approx(np.hypot(1.0, 1e3 * np.sin(np.radians(0.1))), abs=2e-3)
     assert d["deg"] == pytest.approx(0.1, abs=1e-9)
+
+
+def test_a_hand_camera_with_joint_offsets_places_the_camera_and_plans_the_left_arm_with_them(nominal):
+    from dualgrasp.sim.arm_alignment_experiment import HandCamera
+
+    camera_model = load_scene(shipped_config_path(ALIGNMENT_SCENE)).camera.true_model
+    d = np.radians([0.0, 0.1, -0.2, 0.15, 0.1, -0.1, 0.0])
+    X = np.eye(4)
+    with_d, without = HandCamera(X, camera_model, "test", joint_offsets=d), HandCamera(X, camera_model, "test")
+    q = np.array([-0.6, -1.0, -0.3, 1.5, 0.2, 1.1, -0.4])
+    np.testing.assert_allclose(with_d.camera_in_base(nominal, q), nominal.fk("left", q + d, tip="hand"), atol=1e-12)
+    np.testing.assert_allclose(without.camera_in_base(nominal, q), nominal.fk("left", q, tip="hand"), atol=1e-12)
+    assert without.left_model(nominal) is nominal
+    np.testing.assert_array_equal(with_d.left_model(nominal).joint_offsets("left"), d)

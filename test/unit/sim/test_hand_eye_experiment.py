@@ -61,3 +61,24 @@ def test_shipped_gates_refuse_five_views(ideal):
     r = calibrate_session(ideal, 5, load_hand_eye_settings())
     assert r.calibration is None and r.refusal.startswith(Refusal.TOO_FEW_VIEWS.value)
     assert calibrate_session(ideal, 5, load_hand_eye_settings().with_gates_off()).calibration is not None
+
+
+def test_the_left_joint_zeros_are_recovered_and_the_camera_no_longer_moves_with_the_arm(baxter):
+    """Under the baxter profile the joint zeros are off by tenths of a degree: estimated with the
+    camera (five joints, 10 views) they come back within 0.01 deg, and the camera's error in base no
+    longer changes with the arm's pose (spread), where the plain calibration leaves a millimetre."""
+    import dataclasses
+
+    free = ("left_s1", "left_e0", "left_e1", "left_w0", "left_w1")
+    plain = calibrate_session(baxter, 10)
+    with_zeros = calibrate_session(baxter, 10, dataclasses.replace(load_hand_eye_settings(), joint_offsets=free))
+    rec = with_zeros.extras["joint_offsets"]
+    assert rec["joints"] == list(free)
+    np.testing.assert_allclose(rec["estimated_deg"], rec["true_deg"], atol=0.01)
+    assert max(abs(v) for v in rec["true_deg"]) > 0.05                       # the test bites
+    assert with_zeros.after["spread_mm"] < 0.3 < plain.after["spread_mm"]
+    assert with_zeros.after["spread_deg"] < 0.5 * plain.after["spread_deg"]
+    # the chains ride along with the subsets
+    _, truth = baxter.subset(5)
+    assert len(truth.chains) == 5 and truth.chains[0].joints == tuple(f"left_{j}" for j in
+                                                                    ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
