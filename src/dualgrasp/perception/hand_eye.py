@@ -873,7 +873,7 @@ class HandCameraCalibration:
             "joint_refinement": None if self.refinement is None else {
                 "rms_before_px": round(self.refinement.rms_before_px, 4),
                 "rms_after_px": round(self.refinement.rms_after_px, 4), "message": self.refinement.message},
-            "joint_offsets": None if self.joint_fit is None else {
+            "joint_offset_fit": None if self.joint_fit is None else {
                 "joints": list(self.joint_fit.offsets.joints),
                 "offsets_deg": [round(math.degrees(v), 5) for v in self.joint_fit.offsets.offsets_rad],
                 "sd_deg": [round(math.degrees(v), 5) for v in self.joint_fit.offsets.sd_rad],
@@ -1100,7 +1100,14 @@ class CameraCalibration:
         """The arm's joint zero offsets estimated with the camera mount (``dualgrasp.joint_offsets``),
         or None (not estimated)."""
         data = self.provenance.get("joint_offsets")
-        return None if data is None else JointOffsets.from_mapping(data, source)
+        if data is None:
+            return None
+        if self.provenance.get("camera_to_hand") is None:
+            # the offsets hold only with the camera mount fitted with them: perception without the
+            # mount would use the URDF's camera while the controllers plan the arm at q + d
+            raise ConfigError("dualgrasp.joint_offsets without dualgrasp.camera_to_hand: the joint offsets hold "
+                              "only with the camera mount calibrated with them", source=source)
+        return JointOffsets.from_mapping(data, source)
 
     def image_model(self, width: int, height: int, roi=None, binning_x: int = 0, binning_y: int = 0) -> CameraModel:
         """The calibrated camera of the image a camera_info describes (its size, roi and binning;

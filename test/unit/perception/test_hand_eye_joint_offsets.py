@@ -153,3 +153,15 @@ def test_a_malformed_offsets_block_is_refused(tmp_path, change, match):
     data = dict(offsets.to_mapping(), **change)
     with pytest.raises(ConfigError, match=match):
         JointOffsets.from_mapping(data, "cal.yaml")
+
+
+def test_offsets_without_the_camera_mount_are_refused(tmp_path):
+    offsets = JointOffsets("left", ("left_s1",), np.radians([0.15]), np.radians([0.001]))
+    path = write_camera_calibration(tmp_path / "cal.yaml", TRUE, camera_mount=CameraMount(
+        "left_hand", "left_hand_camera", X_TRUE, joint_offsets=offsets))
+    text = path.read_text()
+    start = text.index("  camera_to_hand:")
+    end = text.index("  joint_offsets:")
+    (tmp_path / "bad.yaml").write_text(text[:start] + text[end:])
+    with pytest.raises(ConfigError, match="without dualgrasp.camera_to_hand"):
+        load_camera_calibration(tmp_path / "bad.yaml").joint_offsets("bad.yaml")
