@@ -2,7 +2,8 @@
 """rostest (hand_camera_calibration.test): calibrate_hand_camera in the simulated workcell recovers
 an injected camera offset (issue 16).
 
-The workcell's only error is the left hand camera's pose on the hand (the test's error profile);
+The workcell's only errors are the left hand camera's pose on the hand and five left joint zeros
+(the test's error profile), which the tool is asked to estimate too (the test's settings file);
 the board lies on the table under the camera (the test's scene) and camera_info is off by the
 bench's amounts. This node is the judge: it reads the simulated truth (the mock's sampled errors on
 dualgrasp/sim/robot_errors, its true camera on dualgrasp/sim/robot_truth, the scene's true lens),
@@ -16,7 +17,10 @@ checks what the tool wrote:
   (:func:`dualgrasp.perception.hand_eye.camera_calibration_for`, what marker_detector uses for
   perception.yaml ``camera_calibration_file``); its model of the 1280x800 image has the true
   principal point within :data:`PP_TOL_PX` and the true focal lengths within :data:`FOCAL_TOL_PCT`;
-- DIR/reprojection_errors.png exists.
+- DIR/reprojection_errors.png exists;
+- the calibration file's joint offsets (``dualgrasp.joint_offsets``, what the localizer places the
+  camera with and the controllers plan the left arm with) are the injected zeros within
+  :data:`ZEROS_TOL_DEG`, which are larger than :data:`MIN_ZERO_DEG` (the test bites).
 
 The refusal of poor data (exit code 2, nothing written) is not run here: another start of the tool
 costs ~45 s of the suite's time on a loaded machine; test/unit/ros/test_hand_camera_calibration.py
@@ -46,6 +50,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from dualgrasp.perception.hand_eye import camera_calibration_for, load_board, pose_error
+from dualgrasp.robot.joint_chain import chain_links, sample_from_base_poses
 from dualgrasp.robot.kinematics import load_urdf
 from dualgrasp.robot.messages import matrix_from_transform
 from dualgrasp.robot.spec import hand_camera_image_topic
@@ -59,7 +64,10 @@ from tool_run_utils import run_tool, tool_summary
 XYZ_TOL_MM, ROT_TOL_DEG = 0.3, 0.05       # camera-to-hand after calibration [mm], [deg]
 PP_TOL_PX, FOCAL_TOL_PCT = 0.5, 0.1       # principal point distance [px], larger of fx, fy [%]
 MIN_INJECTED_MM, MIN_INJECTED_DEG = 3.0, 0.5   # the injected offset is at least this large
-TRUTH_AGREEMENT_MM = 0.05                 # the errors document vs the truth channel (camera-only profile)
+TRUTH_AGREEMENT_MM = 0.05                 # the errors document vs the truth channel
+ZEROS_TOL_DEG = 0.02                      # each estimated joint zero vs the injected one [deg]
+MIN_ZERO_DEG = 0.2                        # the largest injected zero is at least this large
+FREE = ("left_s1", "left_e0", "left_e1", "left_w0", "left_w1")   # the joints the settings file names
 CALIBRATION_TIMEOUT_S = 200.0             # wall seconds for the whole tool run
 SENSOR = (1280, 800)
 
@@ -77,7 +85,7 @@ class HandCameraCalibrationCheck(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("test_hand_camera_calibration")
         cls.scene = load_scene(rospy.get_param("~scene"))
-        cls.T_true = cls.true_camera_in_hand()
+        cls.T_true, cls.d_true = cls.true_camera_in_hand()
 
     def test_recovers_injected_camera_offset(self):
         views = int(rospy.get_param("~views"))
@@ -92,7 +100,7 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         self.addCleanup(shutil.rmtree, out, True)
         t0 = time.monotonic()
         _, log = run_tool(self, ["roslaunch", "dualgrasp", "calibrate_hand_camera.launch", f"out:={out}",
-                                 f"views:={views}"], CALIBRATION_TIMEOUT_S)
+                                 f"views:={views}", f"config:={rospy.get_param('~config')}"], CALIBRATION_TIMEOUT_S)
         wall = time.monotonic() - t0
         for name in ("camera_to_hand.yaml", "camera_calibration.yaml", "reprojection_errors.png"):
             self.assertTrue(os.path.isfile(os.path.join(out, name)), f"{name} not written:\n{log}")
@@ -112,6 +120,10 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         self.assertIsNotNone(mount, "camera_calibration.yaml holds no camera_to_hand for the localizer")
         self.assertEqual((mount.parent_frame, mount.child_frame), ("left_hand", "left_hand_camera"))
         self.assertLess(1e3 * pose_error(mount.T_parent_child, T_q)[0], 1e-3, "the two files' mounts disagree")
+        offsets = calibration.joint_offsets()
+        self.assertIsNotNone(offsets, "camera_calibration.yaml holds no joint offsets")
+        self.assertEqual(offsets.joints, FREE)
+        zeros_error = np.degrees(np.abs(offsets.arm_offsets() - self.d_true))
         camera = calibration.image_model(*SENSOR)
         true, nominal = scene.camera.true_model, scene.camera.nominal_model
         pp = math.hypot(camera.cx - true.cx, camera.cy - true.cy)
@@ -121,7 +133,9 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         line = (f"hand_camera_calibration: {views} views, tool {wall:.1f} s wall; camera-to-hand error "
                 f"{1e3 * inj_mm:.3f} mm / {math.degrees(inj_rad):.3f} deg (injected) -> {1e3 * dt:.3f} mm / "
                 f"{math.degrees(dr):.4f} deg; principal point {pp_before:.2f} -> {pp:.3f} px; focal "
-                f"{focal_before:.2f} -> {focal:.4f} %; tool summary: {tool_summary(log, 'calibrated:')}")
+                f"{focal_before:.2f} -> {focal:.4f} %; joint zeros injected "
+                f"{np.degrees(self.d_true).round(4).tolist()} deg, error {zeros_error.round(4).tolist()} deg; "
+                f"tool summary: {tool_summary(log, 'calibrated:')}")
         rospy.loginfo(line)  # the test's log keeps the figures also when the test passes
         print(line, flush=True)
         self.assertLess(1e3 * dt, XYZ_TOL_MM, line)
@@ -129,6 +143,8 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         self.assertLess(pp, PP_TOL_PX, line)
         self.assertLess(focal, FOCAL_TOL_PCT, line)
         self.assertEqual((camera.width, camera.height), SENSOR)
+        self.assertGreater(np.max(np.degrees(np.abs(self.d_true))), MIN_ZERO_DEG)
+        self.assertLess(np.max(zeros_error), ZEROS_TOL_DEG, line)
 
     # ------------------------------------------------------------------ helpers
     def check_scene_holds_the_board(self, scene):
@@ -146,9 +162,10 @@ class HandCameraCalibrationCheck(unittest.TestCase):
 
     @classmethod
     def true_camera_in_hand(cls):
-        """The true ``T_hand_camera`` (4, 4): the URDF's camera moved by the mock's sampled camera
-        error (its robot_errors document), checked against the truth channel's true camera and
-        tf's hand (the arm itself has no error in this profile)."""
+        """The true ``T_hand_camera`` (4, 4) and the left arm's joint zeros d (7,) [rad] (the URDF
+        at q + d is the true arm: RobotModel.with_joint_offsets' convention): the URDF's camera moved
+        by the mock's sampled camera error and the negated sampled zeros (its robot_errors document),
+        checked against the truth channel's true camera and tf's links with the zeros moved."""
         docs = []
         errors_sub = rospy.Subscriber("/" + ERRORS_TOPIC, String, lambda m: docs.append(json.loads(m.data)))
         truth = TruthBuffer("/dualgrasp/sim/robot_truth")
@@ -158,16 +175,21 @@ class HandCameraCalibrationCheck(unittest.TestCase):
         sample = docs[-1]["sample"]
         offset = make_transform(Rotation.from_euler("xyz", sample["camera_rpy_rad"]["left"]).as_matrix(),
                                 sample["camera_xyz_m"]["left"])
-        T_true = nominal_camera_in_hand(load_urdf()) @ offset
+        model = load_urdf()
+        T_true = nominal_camera_in_hand(model) @ offset
+        d_true = -np.asarray(sample["joint_zero_offsets_rad"]["left"], float)
         rospy.wait_for_message(hand_camera_image_topic(), Image, timeout=60.0)  # the world runs
         T_base_camera, stamp = truth.pose("left_hand_camera", None)
-        hand = tf.lookup_transform("base", "left_hand", stamp, rospy.Duration(10.0))
-        T_seen = invert_transform(matrix_from_transform(hand.transform)) @ T_base_camera
+        links = chain_links(model, "left", model.arm_joint_names("left"), tip="hand")
+        poses = {f: matrix_from_transform(tf.lookup_transform("base", f, stamp, rospy.Duration(10.0)).transform)
+                 for f in links.frames}
+        T_base_hand = sample_from_base_poses(links, poses).pose(d_true)
+        T_seen = invert_transform(T_base_hand) @ T_base_camera
         for sub in (errors_sub, truth._sub, listener):   # 100 Hz of truth and /tf: not for the rest of the test
             sub.unregister()
         agreement_mm = 1e3 * pose_error(T_seen, T_true)[0]
         assert agreement_mm < TRUTH_AGREEMENT_MM, f"errors document and truth channel differ by {agreement_mm} mm"
-        return T_true
+        return T_true, d_true
 
 
 if __name__ == "__main__":
