@@ -42,6 +42,8 @@ from dualgrasp.sim.scene import load_scene  # noqa: E402
 TARGET_VIEWS, TARGET_MED_MM, TARGET_MAX_MM = 15, 1.5, 4.0
 #: the moved view pose: the left pre-grasp of this geometry; the tags this far below the camera [m]
 VIEW_POSE_GEOMETRY, VIEW_POSE_HEIGHTS = "table1_NL_d3 x 0.62", [0.15, 0.26]
+#: the left arm joints whose zeros the joint-zero rows estimate (s0, w2: not identifiable from a board)
+JOINT_ZEROS = ("left_s1", "left_e0", "left_e1", "left_w0", "left_w1")
 ABLATIONS = (("all errors", {}), ("mounts only", dict(joint_zeros=(), camera=False, sag=False)),
              ("mounts + left joint zeros", dict(joint_zeros=("left",), camera=False, sag=False)),
              ("mounts + right joint zeros", dict(joint_zeros=("right",), camera=False, sag=False)),
@@ -95,6 +97,19 @@ def run_robot(profile, seed, views, nominal, moved_view_pose):
         for detection in ("raw", "undistorted"):
             run = run_alignment(moved, TARGET_VIEWS, bench, floor["Z"], undistorted=detection == "undistorted")
             row["fits"][f"pre-grasp view, {detection} {TARGET_VIEWS}"] = _fit_row(run)
+    if moved_view_pose:   # baxter at the target views: the same with the left arm's joint zeros calibrated
+        jz_camera = calibrate_hand_camera_for(profile, seed, TARGET_VIEWS, joint_offsets=JOINT_ZEROS)
+        jz_session = simulate_alignment_session(profile, seed, TARGET_VIEWS, camera=jz_camera, robot=robot,
+                                                nominal=nominal)
+        jz_bench = GraspBench(robot, jz_camera)
+        jz_before, jz_floor = _grasp_rows(jz_bench, nominal)
+        d_true = -np.degrees(robot.sample.joint_zero_offsets_rad["left"])
+        row["joint_zeros"] = {"hand_camera": jz_camera.errors, "gates": jz_camera.gates,
+                              "estimated_deg": np.degrees(jz_camera.joint_offsets).tolist(),
+                              "true_deg": d_true.tolist(), "before": jz_before.summary(),
+                              "floor": jz_floor["figures"].summary(),
+                              "fit": _fit_row(run_alignment(jz_session, TARGET_VIEWS, jz_bench, jz_floor["Z"],
+                                                            undistorted=True))}
     row["seconds"]["total"] = round(time.time() - t0, 1)
     r15 = row["fits"].get(f"raw {TARGET_VIEWS}", {}).get("after", {})
     print(f"{profile} seed {seed}: strain |.| before {row['before']['strain_abs_med']:.2f} "
@@ -194,6 +209,42 @@ def _targets(rows, key):
     return (f"{len(ok)} of {len(sel)} seeds" + (f"; not met: seed {', '.join(miss)}" if miss else ""))
 
 
+def _joint_zero_section(baxter):
+    sel = [r for r in baxter if r.get("joint_zeros")]
+    if not sel:
+        return []
+    key = f"undistorted {TARGET_VIEWS}"
+    lines = [f"## With the left arm's joint zeros (`baxter`, {TARGET_VIEWS} views, undistorted corners)", "",
+             "The same robots, the hand camera calibration also estimating the zeros of "
+             + ", ".join(JOINT_ZEROS) + " (hand_camera_calibration.yaml `estimation.joint_offsets`): the camera is "
+             "placed and the left arm planned with them (sim HandCamera.left_model, as perception's "
+             "CameraMount.camera_from_tf and the controllers' RobotModel.with_joint_offsets do), the alignment is "
+             "fitted through that camera. Sag is in the chain and not compensated here (the controllers' rest "
+             "compensation is not simulated by this bench: the left tip's 1.67 mm on every robot is that sag, the same "
+             "gravity model in every robot). Per seed: median over the geometries (worst).", "",
+             "| seed | zeros error deg (max of 5) | right tip mm: without -> with | left tip mm: without -> with "
+             "| &#124;strain&#124; mm: without -> with | floor &#124;strain&#124;: without -> with |",
+             "|---|---|---|---|---|---|"]
+    agg = {k: [] for k in ("r0", "r1", "l0", "l1", "s0", "s1")}
+    for r in sel:
+        jz, plain = r["joint_zeros"], r["fits"][key]["after"]
+        after = jz["fit"]["after"]
+        names = list(JOINT_ZEROS)
+        idx = [("s0", "s1", "e0", "e1", "w0", "w1", "w2").index(n.split("_", 1)[1]) for n in names]
+        err = max(abs(jz["estimated_deg"][i] - jz["true_deg"][i]) for i in idx)
+        lines.append(f"| {r['seed']} | {err:.4f} | {plain['right_med']:.2f} ({plain['right_max']:.2f}) -> "
+                     f"{after['right_med']:.2f} ({after['right_max']:.2f}) | {plain['left_med']:.2f} -> "
+                     f"{after['left_med']:.2f} | {plain['strain_abs_med']:.2f} ({plain['strain_abs_max']:.2f}) -> "
+                     f"{after['strain_abs_med']:.2f} ({after['strain_abs_max']:.2f}) | "
+                     f"{r['floor']['strain_abs_med']:.2f} -> {jz['floor']['strain_abs_med']:.2f} |")
+        for k, v in (("r0", plain["right_med"]), ("r1", after["right_med"]), ("l0", plain["left_med"]),
+                     ("l1", after["left_med"]), ("s0", plain["strain_abs_med"]), ("s1", after["strain_abs_med"])):
+            agg[k].append(v)
+    lines.append(f"| median | | {med(agg['r0']):.2f} -> {med(agg['r1']):.2f} | {med(agg['l0']):.2f} -> "
+                 f"{med(agg['l1']):.2f} | {med(agg['s0']):.2f} -> {med(agg['s1']):.2f} | |")
+    return lines + [""]
+
+
 def write_markdown(rows, ablation, path, views, wall_s, argv):
     geos = rows[0]["geometries"] if rows else []
     unreachable = rows[0]["unreachable"] if rows else []
@@ -262,6 +313,7 @@ def write_markdown(rows, ablation, path, views, wall_s, argv):
                                 f"{VIEW_POSE_HEIGHTS[0]}-{VIEW_POSE_HEIGHTS[1]} m below the camera), raw corners")
                 lines += _table(sel, [TARGET_VIEWS], "pre-grasp view, undistorted",
                                 "Same view pose, undistorted corners")
+    lines += _joint_zero_section(baxter)
     lines += ["## Targets (`baxter`, 15 views: |strain| median <= 1.5 mm and max < 4 mm, the judge's pad limit)", ""]
     for key, label in ((f"undistorted {TARGET_VIEWS}", "shipped procedure (undistorted corners)"),
                        (f"raw {TARGET_VIEWS}", "raw-image corners"),
