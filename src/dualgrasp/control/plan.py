@@ -373,7 +373,8 @@ def time_parameterise(path_left, path_right, velocity_left, velocity_right, cart
     knots = np.concatenate([[0.0], np.cumsum(segment_time) / total])
     # Largest |dq/ds| of any joint on any segment, for the acceleration bound.
     ds = np.diff(knots)
-    slope = max(float(np.max(np.abs(np.diff(P, axis=0)) / ds[:, None])) for P in (PL, PR))
+    moving = ds > 0.0   # a repeated waypoint is a segment of zero length and zero time: no slope
+    slope = max(float(np.max(np.abs(np.diff(P, axis=0))[moving] / ds[moving, None])) for P in (PL, PR))
     T = max(_MJ_PEAK_VEL * total,
             math.sqrt(_MJ_PEAK_ACC * slope / config.max_joint_acceleration),
             config.min_phase_duration)

@@ -3,6 +3,7 @@
 Ground truth is forward kinematics of the planned joint angles (KDL on urdf/baxter.urdf).
 """
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -287,6 +288,21 @@ def test_time_parameterise_symmetric_and_limited(cfg):
     assert speed.max() >= 0.9 * 1.5 * cfg.speed_ratio
     hold_t, hold_l, _ = P.time_parameterise(path[:1], path[:1], v, v, np.zeros(0), cfg)
     assert hold_t[-1] >= cfg.min_phase_duration and np.all(hold_l == 0)
+
+
+def test_time_parameterise_of_a_path_with_a_repeated_waypoint_is_the_path_without_it(cfg):
+    """A segment of zero length (a waypoint repeated, e.g. a zero correction) takes no time and has
+    no slope: the time law is the one of the path without it, and nothing divides 0 by 0."""
+    path = np.zeros((3, 7))
+    path[2, 0] = 0.6
+    short = path[[0, 2]]
+    v = np.full(7, 1.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # a RuntimeWarning (0 / 0) fails the test
+        times, L, _ = P.time_parameterise(path, path, v, v, np.zeros(2), cfg)
+    t_short, L_short, _ = P.time_parameterise(short, short, v, v, np.zeros(1), cfg)
+    assert np.all(np.isfinite(times)) and times[-1] == pytest.approx(t_short[-1])
+    np.testing.assert_allclose(L, L_short, atol=1e-12)
 
 
 def test_plan_joint_move(model, cfg):
