@@ -80,5 +80,5 @@ def test_the_left_joint_zeros_are_recovered_and_the_camera_no_longer_moves_with_
     assert with_zeros.after["spread_deg"] < 0.5 * plain.after["spread_deg"]
     # the chains ride along with the subsets
     _, truth = baxter.subset(5)
-    assert len(truth.chains) == 5 and truth.chains[0].joints == tuple(f"left_{j}" for j in
-                                                                    ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
+    every_joint = tuple(f"left_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
+    assert len(truth.chains) == 5 and truth.chains[0].joints == every_joint
