@@ -148,8 +148,8 @@ def camera_errors(T_hand_camera: np.ndarray, camera: CameraModel, truth: Calibra
     vs the true camera pose; with ``joint_offsets``, the hand placed with them as perception
     does), ``spread_mm``/``spread_deg`` (RMS over the views of that error about its mean: the part
     that changes with the arm's pose; a constant error, e.g. the arm's mount, is the same for the
-    camera and the arm's gripper and for the arm alignment a rigid correction), ``pp_px`` (principal point distance), ``focal_pct`` (largest of fx, fy relative
-    errors)."""
+    camera and the arm's gripper and for the arm alignment a rigid correction), ``pp_px``
+    (principal point distance), ``focal_pct`` (largest of fx, fy relative errors)."""
     dt, dr = pose_error(T_hand_camera, truth.T_hand_camera)
     if joint_offsets is None:
         hands = truth.T_base_hand_tf
