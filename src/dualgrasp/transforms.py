@@ -16,6 +16,7 @@ from dualgrasp.validation import as_points3d, check_finite_array, check_finite_s
 
 __all__ = [
     "make_transform",
+    "axis_rotation",
     "invert_transform",
     "compose",
     "transform_points",
@@ -47,6 +48,15 @@ def make_transform(R, t) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = t
+    return T
+
+
+def axis_rotation(axis, angle: float) -> np.ndarray:
+    """(4, 4) rotation by ``angle`` [rad] about ``axis`` (3,) (normalised; through the origin): a
+    revolute joint's motion in its own frame."""
+    a = check_finite_array(axis, "axis", shape=(3,))
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(float(angle) * a / np.linalg.norm(a)).as_matrix()
     return T
 
 

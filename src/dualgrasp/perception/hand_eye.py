@@ -655,10 +655,6 @@ class JointOffsetFit:
     message: str
 
 
-def _small_pose(p: np.ndarray) -> np.ndarray:
-    return make_transform(Rotation.from_rotvec(p[:3]).as_matrix(), p[3:6])
-
-
 def estimate_joint_offsets(views: Sequence[BoardView], camera: CameraModel, T_hand_camera: np.ndarray,
                            T_base_board: np.ndarray) -> JointOffsetFit:
     """The zero offsets of the joints each view's ``chain`` is split at, with the camera in the
@@ -689,7 +685,7 @@ def estimate_joint_offsets(views: Sequence[BoardView], camera: CameraModel, T_ha
     K, D = camera.K, camera.D
 
     def unpack(p):
-        return T_hand_camera @ _small_pose(p[:6]), T_base_board @ _small_pose(p[6:12]), p[12:]
+        return T_hand_camera @ _mat6(p[:6]), T_base_board @ _mat6(p[6:12]), p[12:]
 
     def residuals(p):
         X, B, d = unpack(p)

@@ -23,9 +23,8 @@ from dataclasses import dataclass
 from typing import Callable, List, Mapping, Sequence, Tuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from dualgrasp.transforms import invert_transform
+from dualgrasp.transforms import axis_rotation, invert_transform
 from dualgrasp.validation import check_finite_array, check_transform
 
 __all__ = ["ChainLinks", "ChainSample", "chain_links", "sample_from_lookup", "sample_from_base_poses",
@@ -103,9 +102,7 @@ class ChainSample:
             d = check_finite_array(offsets, "offsets", shape=(self.n_joints,))
         T = self.segments[0].copy()
         for axis, angle, S in zip(self.axes, d, self.segments[1:]):
-            turn = np.eye(4)
-            turn[:3, :3] = Rotation.from_rotvec(float(angle) * axis).as_matrix()
-            T = T @ turn @ S
+            T = T @ axis_rotation(axis, angle) @ S
         return T
 
 

@@ -44,7 +44,7 @@ from scipy.spatial.transform import Rotation
 from dualgrasp.errors import KinematicsError
 from dualgrasp.resources import package_file
 from dualgrasp.robot.spec import ARM_JOINT_SUFFIXES, SIDES, arm_mount_joint
-from dualgrasp.transforms import invert_transform
+from dualgrasp.transforms import axis_rotation, invert_transform
 from dualgrasp.validation import check_finite_array, check_finite_scalar, check_positive, check_transform
 
 __all__ = [
@@ -398,9 +398,7 @@ class RobotModel:
                 joint = self._joints[name]
                 if joint.type not in ("revolute", "continuous"):
                     raise ValueError(f"joint offset for {side}: joint {name!r} is {joint.type}, not revolute")
-                turn = np.eye(4)
-                turn[:3, :3] = Rotation.from_rotvec(float(value) * joint.axis / np.linalg.norm(joint.axis)).as_matrix()
-                moved = replace(joint, origin=joint.origin @ turn)
+                moved = replace(joint, origin=joint.origin @ axis_rotation(joint.axis, value))
                 self._joints[name] = moved
                 self._parent_joint[joint.child] = moved
         return out

@@ -48,7 +48,7 @@ from dualgrasp.errors import ConfigError
 from dualgrasp.robot.kinematics import RobotModel
 from dualgrasp.robot.spec import GRIPPER_DEAD_ZONE_PCT, SIDES, arm_joint_names, arm_mount_joint, check_side
 from dualgrasp.sim.scene import AutoExposure
-from dualgrasp.transforms import make_transform
+from dualgrasp.transforms import axis_rotation, make_transform
 from dualgrasp.validation import check_finite_array, check_finite_scalar, check_non_negative, check_positive
 
 __all__ = [
@@ -456,12 +456,6 @@ def sample_robot_errors(profile: ErrorProfile, seed: Optional[int] = None) -> Ro
 
 
 # ============================================================================ true kinematics
-def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_rotvec(np.asarray(axis, float) * float(angle)).as_matrix()
-    return T
-
-
 def true_robot_model(nominal: RobotModel, sample: RobotErrorSample) -> RobotModel:
     """The URDF as the robot really is: ``nominal`` with
 
@@ -483,7 +477,7 @@ def true_robot_model(nominal: RobotModel, sample: RobotErrorSample) -> RobotMode
                 origin = make_transform(Rotation.from_euler("xyz", rpy).as_matrix(), xyz)
             elif j.name in arm_joint_names(side):
                 delta = sample.joint_zero_offsets_rad[side][arm_joint_names(side).index(j.name)]
-                origin = origin @ _axis_rotation(j.axis, -delta)
+                origin = origin @ axis_rotation(j.axis, -delta)
             elif j.name == f"{side}_hand_camera":
                 origin = origin @ sample.T_camera_nominal_true(side)
         joints.append(dataclasses.replace(j, origin=origin) if origin is not j.origin else j)
