@@ -76,12 +76,11 @@ class PlanningModels:
         self.source = f"/{ROBOT_DESCRIPTION_PARAM}" if self.xml else "urdf/baxter.urdf"
         if not self.xml:
             log.warning("no %s parameter: planning on the package's urdf/baxter.urdf", ROBOT_DESCRIPTION_PARAM)
+        if self.mount_corrections or self.joint_offsets:
+            self.new()  # a bad correction or bad offsets are refused here, before anything moves
         if self.mount_corrections:
-            self.new()  # a bad correction is refused here, before anything moves
             log.info("arm alignment: planning with mount corrections %s",
                      describe_mount_corrections(self.mount_corrections))
-        if self.joint_offsets:
-            self.new()  # bad offsets are refused here too
 
     def new(self) -> RobotModel:
         return planning_model(self.xml, self.gripper, self.mount_corrections, self.joint_offsets)
