@@ -2,7 +2,9 @@
 """A grasp on the mock with an error profile (baxter; ~profile names it): it completes, or fails with a reason; the
 robot's stamps carry the sampled clock offset; the truth channel gives the true gripper poses.
 Prints the figures: true vs tf (nominal) vs planned tip poses at the grasp, the true gripper
-distance change while holding, the arms' final joint error."""
+distance change while holding, the arms' final joint error. Both arms stay under a valid command
+from their first command to the end of the grasp: no gap between two commands reaches the
+robot's 0.2 s timeout, after which it would hold the measured angles and the loaded arm sag."""
 import json
 import math
 import threading
@@ -13,6 +15,7 @@ import numpy as np
 import rospy
 import rostest
 from scipy.spatial.transform import Rotation
+from baxter_core_msgs.msg import JointCommand
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -20,6 +23,7 @@ from controller_test_utils import DEFAULT_TARGET, ControllerClient, JointWatch, 
 from dualgrasp.control.plan import HOLDING_PHASES, PHASE_NAMES, plan_grasp
 from dualgrasp.control.settings import load_grasp_config
 from dualgrasp.robot.kinematics import load_urdf
+from dualgrasp.robot.spec import COMMAND_TIMEOUT_S
 from dualgrasp.ros.truth import ERRORS_TOPIC, TruthBuffer
 
 # The measured offset is the stamp minus the arrival time: transport takes a few ms on a loaded
@@ -47,6 +51,29 @@ class StampWatch:
             self.offsets.append(msg.header.stamp.to_sec() - rospy.get_time())
 
 
+class CommandGaps:
+    """Arrival times [wall s] of each arm's joint commands while ``recording``."""
+
+    def __init__(self):
+        self.recording = False
+        self.times = {"left": [], "right": []}
+        for side in self.times:
+            rospy.Subscriber(f"robot/limb/{side}/joint_command", JointCommand, self._cb, side, queue_size=100,
+                             tcp_nodelay=True)
+
+    def _cb(self, _msg, side):
+        if self.recording:
+            self.times[side].append(time.monotonic())
+
+    def largest(self, until: float) -> dict:
+        """{side: (largest gap between two commands, or from the last one to ``until``) [s]}."""
+        out = {}
+        for side, t in self.times.items():
+            t = np.array(t + [until])
+            out[side] = float(np.max(np.diff(t))) if len(t) > 1 else math.inf
+        return out
+
+
 class TestGraspWithErrors(unittest.TestCase):
     def test_grasp_with_the_baxter_profile(self):
         doc = {}
@@ -55,6 +82,7 @@ class TestGraspWithErrors(unittest.TestCase):
         stamps = StampWatch()
         ctl = ControllerClient()
         joints = JointWatch()
+        commands = CommandGaps()
         wait_until(lambda: doc and truth.received > 5, 20.0, "the truth channel")
         profile = rospy.get_param("~profile")
         self.assertEqual(doc["profile"], profile)
@@ -65,6 +93,7 @@ class TestGraspWithErrors(unittest.TestCase):
         self.assertLess(abs(measured - sample["clock_offset_s"]), CLOCK_TOL_S,
                         f"stamps - arrival {measured:.4f} s vs sampled offset {sample['clock_offset_s']:.4f} s")
 
+        commands.recording = True
         resp = ctl.move_to_start()
         cfg = load_grasp_config()
         figures = {"profile": profile, "seed": doc["seed"], "clock_offset_s": sample["clock_offset_s"],
@@ -102,6 +131,7 @@ class TestGraspWithErrors(unittest.TestCase):
         ctl.publish(target_array())
         thread.start()
         result = ctl.grasp(timeout=120.0)
+        gaps = commands.largest(until=time.monotonic())
         stop.set()
         thread.join(2.0)
         figures.update({"success": result.success, "reason": result.reason,
@@ -124,10 +154,14 @@ class TestGraspWithErrors(unittest.TestCase):
                 figures["hold_distance_change_mm"] = {
                     "tf_max": mm(max(abs(d - dn0) for d, _ in samples["hold"])),
                     "true_max": mm(max(abs(d - dt0) for _, d in samples["hold"]))}
+        figures["largest_command_gap_s"] = {side: round(g, 3) for side, g in gaps.items()}
         figures["final_joint_error_rad"] = {"left": float(np.max(np.abs(joints.left - q0l))),
                                             "right": float(np.max(np.abs(joints.right - q0r)))}
         print("ERROR FIGURES " + json.dumps(figures), flush=True)
         rospy.loginfo("controllers_grasp_errors: %s", json.dumps(figures))
+        # the robot never dropped a command: it never held the measured angles (a sag) on its own
+        for side, gap in gaps.items():
+            self.assertLess(gap, COMMAND_TIMEOUT_S, f"{side} arm: {gap:.3f} s without a command")
         # completes, or fails with a reason after a known phase
         if result.success:
             self.assertEqual(list(result.phase_names), list(PHASE_NAMES))

@@ -56,10 +56,12 @@ class MockMotion(unittest.TestCase):
         rospy.loginfo("measured peak speed / (limit x ratio) per joint: %s", np.round(speed / limit, 4))
 
     def test_b_command_timeout_holds_arm(self):
+        bare = Limb("left", keep_commands=False)  # a JointCommand publisher alone, as the SDK's limb.py
+        self.left.abort()  # its own kept command (the setUp's move) would be re-sent over bare's
         q0 = self.left.joint_positions()
         target = q0.copy()
         target[0] += 1.0  # 0.67 s away at 1.5 rad/s: the 0.2 s timeout must stop it first
-        self.left.command_positions(target)
+        bare.command_positions(target)
         rospy.sleep(0.6)
         q_mid = self.left.joint_positions()
         rospy.sleep(0.3)
@@ -68,6 +70,25 @@ class MockMotion(unittest.TestCase):
         # 0.2 s at 1.5 rad/s = 0.3 rad; +-2 steps of 10 ms for message latency and tick phase.
         self.assertAlmostEqual(moved, 0.3, delta=0.03)
         np.testing.assert_allclose(q_mid, q_end, atol=1e-9)
+
+    def test_b2_a_kept_command_outlives_the_timeout_and_an_abort_ends_it(self):
+        q0 = self.left.joint_positions()
+        target = q0.copy()
+        target[0] += 1.0  # 0.67 s away at 1.5 rad/s: the limb re-sends the command on the way
+        self.left.command_positions(target)
+        rospy.sleep(1.2)
+        q_end = self.left.joint_positions()
+        self.assertAlmostEqual(q_end[0], target[0], delta=1e-6)
+        np.testing.assert_allclose(self.left.kept_command(), target)
+        self.left.command_positions(q0)
+        rospy.sleep(0.3)   # 0.2 s on the way back, 0.3 rad
+        self.left.abort()  # the kept command is forgotten: the robot's timeout stops the arm
+        self.assertIsNone(self.left.kept_command())
+        rospy.sleep(0.6)
+        q_mid = self.left.joint_positions()
+        rospy.sleep(0.3)
+        np.testing.assert_allclose(self.left.joint_positions(), q_mid, atol=1e-9)
+        self.assertGreater(q_mid[0] - q0[0], 0.15)  # stopped well before q0
 
     def test_c_streams_start_together_at_the_stamp(self):
         self.right.move_to_positions(NEUTRAL, timeout=10.0)

@@ -195,7 +195,9 @@ class RestError:
 
 class ArmHold:
     """How one arm is stopped where it stands: its current angles plus its rest error
-    (:class:`RestError`, noted at the phases' starts and ends) are commanded once.
+    (:class:`RestError`, noted at the phases' starts and ends) are commanded, and the limb keeps
+    that command (dualgrasp.robot.client.Limb re-sends it while nothing else is sent: the robot
+    would drop it after its 0.2 s timeout and hold the measured angles, the same sag again).
 
     Why the rest error: a position-mode joint rests its steady-state error off its command. An arm
     commanded its measured angles therefore sags once more by that error: 1.0 mm at the gripper
@@ -226,11 +228,12 @@ class ArmHold:
         return self.rest.current()
 
     def __call__(self) -> None:
-        """Command the current angles plus the rest error once: the arm holds there (and after the
-        command timeout). On stale joint states nothing is sent: the arm holds its last command
-        anyway. Stale is judged by when the angles arrived and when they were measured (their
-        stamp): after a stop and resume the first message read can be one that arrived just now
-        with the angles of the stop."""
+        """Command the current angles plus the rest error: the arm holds there while the limb keeps
+        the command. On stale joint states nothing is sent: the limb's abort forgot the last
+        stream point, so the robot holds that until its timeout, then the angles it measures.
+        Stale is judged by when the angles arrived and when they were measured (their stamp):
+        after a stop and resume the first message read can be one that arrived just now with the
+        angles of the stop."""
         limb = self.limb
         try:
             age = max(limb.joint_state_age(), limb.joint_state_measured_age())

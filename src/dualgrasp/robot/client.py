@@ -34,8 +34,8 @@ API
     ``joint_names()``, ``joint_angles()`` (dict), ``joint_positions()`` (7,), ``joint_velocities()``,
     ``endpoint_pose()`` (4x4 from ``endpoint_state``), ``joint_state_age()`` (s since the last
     update), ``set_speed_ratio(r)`` (0..1), ``set_command_timeout(s)``,
-    ``command_positions(q, raw=False)`` (one JointCommand: the robot drops it after the command
-    timeout, so re-send at > 5 Hz), ``stream_trajectory(times, positions, start_stamp, rate=100, max_gap=None)``
+    ``command_positions(q, raw=False)`` (one JointCommand, kept: re-sent at 20 Hz while nothing
+    else is sent), ``kept_command()``, ``stream_trajectory(times, positions, start_stamp, rate=100, max_gap=None)``
     -> (first_command_time, last_command_time), ``abort()``,
     ``wait_until_reached(q, threshold=0.008726646, timeout=15.0, resend=False)``,
     ``move_to_positions(q, threshold, timeout)`` (re-sends the target at 100 Hz until reached).
@@ -79,6 +79,7 @@ from std_msgs.msg import Bool, Empty, Float64
 
 from dualgrasp.errors import (Aborted, EstopEngaged, NotCalibrated, NotEnabled, RobotFault, Shutdown, Stalled,
                               Unreachable, WaitTimeout)
+from dualgrasp.robot.command_keeper import CommandKeeper, forget_after_for
 from dualgrasp.robot.end_effector import GripperParameters
 from dualgrasp.robot.spec import (ACCEPTED_SOFTWARE_VERSIONS, ENABLE_TOPIC, GRIPPER_DEAD_ZONE_PCT,
                                   JOINT_STATES_TOPIC, JOINT_THRESHOLD_RAD, RESET_TOPIC, ROBOT_STATE_TOPIC,
@@ -86,7 +87,7 @@ from dualgrasp.robot.spec import (ACCEPTED_SOFTWARE_VERSIONS, ENABLE_TOPIC, GRIP
                                   ik_service_name, limb_namespace)
 from dualgrasp.robot.messages import pose_msg
 from dualgrasp.robot.pacing import CoupledPace
-from dualgrasp.robot.sim_time import clock_s, lockstep, sleep_s, uses_sim_time
+from dualgrasp.robot.sim_time import Periodic, clock_s, lockstep, sleep_s, uses_sim_time
 from dualgrasp.robot.state import Readiness, RobotStatus, SoftwareVersion, check_software_version
 from dualgrasp.transforms import transform_from_pose
 from dualgrasp.validation import check_finite_array, check_finite_scalar, check_positive, check_transform
@@ -164,16 +165,24 @@ class _RobotStateCache:
 class Limb:
     """One arm: joint states, position commands, trajectory streaming, waits.
 
+    The last command is kept (``keep_commands``, :mod:`dualgrasp.robot.command_keeper`): while
+    nothing else is sent it is re-sent at 20 Hz, so the robot holds it instead of dropping it
+    after its command timeout and holding the measured angles, which sags a loaded arm. It is
+    forgotten on :meth:`abort`, when the robot is not enabled, and when it is older than 0.75 of
+    the command timeout (the process was stopped: the robot holds its current angles by then).
+
     Args:
         side: 'left' or 'right'.
         timeout: s to wait for the first joint state holding this arm's joints.
         stale_after_s: joint states older than this during a wait raise RobotFault.
+        keep_commands: keep the last command (False: the robot's own timeout applies, as with a
+            bare JointCommand publisher).
 
     Raises:
         WaitTimeout: no joint state with this arm's joints on robot/joint_states in time.
     """
 
-    def __init__(self, side: str, timeout: float = 5.0, stale_after_s: float = 0.5):
+    def __init__(self, side: str, timeout: float = 5.0, stale_after_s: float = 0.5, keep_commands: bool = True):
         self.side = side
         self._names = arm_joint_names(side)
         self.stale_after_s = check_positive(stale_after_s, "stale_after_s")
@@ -184,8 +193,17 @@ class Limb:
         self._received_at = -np.inf  # clock_s() of the last update
         self._endpoint: Optional[EndpointState] = None
         self._abort = threading.Event()
+        self.keep_commands = bool(keep_commands)
+        self._keeper = CommandKeeper()
+        self._send_lock = threading.Lock()   # one sender at a time: a re-send never follows a fresh command
+        self._keep_timer: Optional[Periodic] = None
+        self._keep_warned = ""
         ns = limb_namespace(side)
-        self._cmd_pub = rospy.Publisher(ns + "joint_command", JointCommand, queue_size=1, tcp_nodelay=True)
+        # On the robot the newest command is all that matters (queue 1, as the SDK's limb.py). On
+        # the lockstep clock every command is counted and awaited, so none may be dropped: a
+        # re-send of the kept command can go out just before a stream's first command.
+        self._cmd_pub = rospy.Publisher(ns + "joint_command", JointCommand,
+                                        queue_size=10 if lockstep().enabled else 1, tcp_nodelay=True)
         self._speed_pub = rospy.Publisher(ns + "set_speed_ratio", Float64, queue_size=1, latch=True)
         self._timeout_pub = rospy.Publisher(ns + "joint_command_timeout", Float64, queue_size=1, latch=True)
         self._robot_state = _RobotStateCache()
@@ -290,28 +308,78 @@ class Limb:
         _publish_when_connected(self._speed_pub, Float64(r))
 
     def set_command_timeout(self, timeout: float) -> None:
-        """How long the robot keeps a command before holding (s; SDK default 0.2)."""
-        _publish_when_connected(self._timeout_pub, Float64(check_positive(timeout, "timeout")))
+        """How long the robot keeps a command before holding its current angles (s; SDK default
+        0.2); the kept command is forgotten after 0.75 of it."""
+        timeout = check_positive(timeout, "timeout")
+        with self._send_lock:
+            self._keeper.set_forget_after(forget_after_for(timeout))
+        _publish_when_connected(self._timeout_pub, Float64(timeout))
 
     def command_positions(self, positions: Union[Mapping[str, float], Sequence[float]], raw: bool = False) -> None:
         """Publish one position command ({name: rad} or (7,) in SDK order); raw skips the
-        robot's safety adjustments (RAW_POSITION_MODE)."""
+        robot's safety adjustments (RAW_POSITION_MODE). It is kept (re-sent while nothing else
+        is) unless ``keep_commands`` is off: then the robot drops it after its command timeout."""
         self._command(self._as_q(positions), raw)
 
-    def _command(self, q: np.ndarray, raw: bool, defer_count: bool = False) -> None:
+    def _command(self, q: np.ndarray, raw: bool, defer_count: bool = False, abortable: bool = False) -> bool:
+        """Send ``q``; an ``abortable`` command (a stream's point) is not sent once :meth:`abort`
+        was called (False then): checked under the send lock, so after ``abort()`` returns no
+        point of the stream follows the stop's hold."""
+        if self.keep_commands and self._keep_timer is None:
+            self._start_keeper()
+        with self._send_lock:
+            if abortable and self._abort.is_set():
+                return False
+            self._publish(q, raw, defer_count)
+            return True
+
+    def _publish(self, q: np.ndarray, raw: bool, defer_count: bool) -> None:
+        """Send one command (the caller holds the send lock) and note it as the one kept."""
         mode = JointCommand.RAW_POSITION_MODE if raw else JointCommand.POSITION_MODE
         self._cmd_pub.publish(JointCommand(mode=mode, command=q.tolist(), names=list(self._names)))
+        self._keeper.sent(q, raw, rospy.get_time())
         # a counted stream of the simulated workcell (no-op on the robot)
         lockstep().produced(self._cmd_pub.resolved_name, self._cmd_pub, defer=defer_count)
+
+    def _start_keeper(self) -> None:
+        with self._send_lock:
+            if self._keep_timer is None:
+                self._keep_timer = Periodic(f"{self.side}_keep", self._keeper.period, self._keep_tick)
+
+    def _keep_tick(self, _event=None) -> None:
+        """Re-send the kept command when it is due (a :class:`Periodic` callback: on the lockstep
+        clock the ack after it carries the count)."""
+        if rospy.is_shutdown():
+            return
+        active = self._robot_state.inactive_reason() is None
+        with self._send_lock:
+            now = rospy.get_time()
+            why = self._keeper.why_forgotten(now, active)
+            kept = self._keeper.due(now, active)
+            if kept is not None:
+                self._publish(kept.positions, kept.raw, defer_count=True)
+        if why and why != self._keep_warned:
+            rospy.logwarn("limb %s: the last command is no longer kept: %s (the robot holds the arm's current "
+                          "angles)", self.side, why)
+        self._keep_warned = why
+
+    def kept_command(self) -> Optional[np.ndarray]:
+        """The command being kept (7,) [rad], or None."""
+        with self._send_lock:
+            kept = self._keeper.command
+        return None if kept is None else np.array(kept.positions)
 
     def abort(self) -> None:
         """Stop a running :meth:`stream_trajectory` (callable from any thread).
 
         Only a stream already running (or waiting for its start stamp) is stopped: each call of
         :meth:`stream_trajectory` starts with a cleared flag, so an abort sent before it is lost.
-        The arm then holds where it is once the last command times out (0.2 s by default).
+        The last command is no longer kept: the arm holds it until the robot's command timeout
+        (0.2 s by default), then its current angles, unless a new command (a stop's hold) comes.
         """
         self._abort.set()
+        with self._send_lock:
+            self._keeper.forget()
 
     def stream_trajectory(self, times, positions, start_stamp: rospy.Time, rate: float = 100.0,
                           raw: bool = False, max_gap: Optional[float] = None,
@@ -367,7 +435,8 @@ class Limb:
             q = np.array([np.interp(t, times, positions[:, j]) for j in range(7)])
             # stopped between reading the clock and sending (SIGSTOP, starvation): this point is stale
             self._raise_if_stalled(now, rospy.Time.now(), max_gap, first, last, " before sending")
-            self.command_positions(q, raw=raw)
+            if not self._command(q, raw, abortable=True):
+                self._raise_if_stopped(first, last)
             if pace is not None:
                 pace.report()
             if first is None:
@@ -398,7 +467,8 @@ class Limb:
                 now = rospy.Time.now()
                 t = (now - start_stamp).to_sec()
                 q = np.array([np.interp(t, times, positions[:, j]) for j in range(7)])
-                self._command(q, raw, defer_count=actor.active)  # the next ack carries its count
+                if not self._command(q, raw, defer_count=actor.active, abortable=True):  # the next ack counts it
+                    self._raise_if_stopped(first, last)
                 if first is None:
                     first = now
                 last = now

@@ -168,7 +168,8 @@ FINGER_LENGTHS_M = {"extended_narrow": 0.1127, "standard_narrow": 0.075}
 #: <side>_gripper past <side>_hand in a robot's URDF without a gripper fragment (captured
 #: /robot_description of real robots, 2014-15) [m].
 BARE_URDF_GRIPPER_OFFSET_M = 0.025
-#: The robot drops a position command older than this unless re-sent [s] (JointCommand timeout).
+#: The robot drops a position command older than this unless re-sent, then holds its current
+#: angles [s] (the default joint_command_timeout; Arm_Control_Modes wiki).
 COMMAND_TIMEOUT_S = 0.2
 #: Rate of /robot/joint_states on the robot [Hz].
 JOINT_STATES_RATE_HZ = 100.0

@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -136,14 +137,21 @@ def targets_from_truth(truth, stamp=None, aim=None):
     return msg
 
 
+@functools.lru_cache(maxsize=1)
+def _grasp_config_and_starts():
+    """The grasp config and both arms' start tip poses {side: (4, 4)} on the URDF, loaded once."""
+    plan = load_grasp_config()
+    model = load_urdf()
+    return plan, {"left": model.fk("left", plan.start_left), "right": model.fk("right", plan.start_right)}
+
+
 def _aimed(aim, side: str, center: np.ndarray, yaw: float):
     """(centre (3,) [m], yaw [rad]) of a marker as ``side``'s arm must aim at it (see
     :func:`targets_from_truth`): the planner's grasp pose of the true marker, aimed, and the
     marker that the planner turns into that aimed pose (the grasp depth added back, the gripper's
     yaw turned back by the yaw the planner adds)."""
-    plan = load_grasp_config()
-    start = load_urdf().fk(side, plan.start_left if side == "left" else plan.start_right)
-    T = grasp_pose(center, yaw, start, plan)
+    plan, starts = _grasp_config_and_starts()
+    T = grasp_pose(center, yaw, starts[side], plan)
     A = aim(side, T)
     added = gripper_yaw(T) - yaw  # gripper_yaw_offset, or that + pi
     position = A[:3, 3] + np.array([0.0, 0.0, plan.grasp_depth])

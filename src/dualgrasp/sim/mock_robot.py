@@ -8,11 +8,15 @@ What is simulated (the topic-level behaviour of the real robot, see baxter-sdk-f
 
 - :class:`ArmSim`: 7 joints in SDK order (s0 s1 e0 e1 w0 w1 w2, rad) that move towards the last
   position command at no more than ``velocity_limit * speed_ratio`` (rad/s, per joint). A command
-  is valid for ``command_timeout`` seconds after it arrived; after that the arm holds where it
-  is, like the real robot (which wants commands faster than 5 Hz). Targets outside the joint
+  is valid for ``command_timeout`` seconds after it arrived; after that the arm holds its current
+  angles, like the real robot (which wants commands faster than 5 Hz, and on a timeout returns to
+  position mode holding the current angles: Arm_Control_Modes wiki). Targets outside the joint
   limits are clipped. With :class:`~dualgrasp.sim.errors.JointDynamics` (an error profile) the
   servo reference is also acceleration-limited and the joints follow it plus a steady-state error
-  (gravity sag) with a first-order lag; without, the arm is exactly where the reference is.
+  (gravity sag) with a first-order lag; without, the arm is exactly where the reference is. So
+  with dynamics a timeout sags a loaded arm once more: its reference becomes the measured angles,
+  which rest the steady-state error below the command it stood under (as does a stop, an
+  e-stop or a disable: :meth:`ArmSim.hold`).
 - The true robot (issue 15, :mod:`dualgrasp.sim.errors`): :class:`MockBaxter` given an
   :class:`~dualgrasp.sim.errors.TrueRobot` integrates the true joint motion (lag, acceleration
   limit, gravity/payload sag), applies pad compression and position noise to the grippers, and
@@ -217,13 +221,21 @@ class ArmSim:
         return Outcome(True, f"clipped to joint limits: {changed}" if changed else "")
 
     def hold(self) -> None:
-        """Drop the active command: the arm stays where it is."""
+        """Drop the active command: the arm holds its current angles (with dynamics its joints
+        then settle their steady-state error below them)."""
+        self._hold_current()
+
+    def _hold_current(self) -> None:
+        """What the robot does when a command times out or it stops: it holds the measured angles.
+        The reference restarts from them; a moving reference keeps its velocity and brakes at the
+        acceleration limit (a servo cannot stop at once), an arm at rest stays there."""
         self._target = None
+        self._ref = self._q.copy()
 
     def rebase(self, now: float) -> None:
         """The clock jumped back to ``now`` (simulated time restarted): the arm holds where it is
         (its command was timed on the other clock) and integrates from ``now`` on."""
-        self._target = None
+        self._hold_current()
         self._velocity = np.zeros(7)
         self._last_step = float(now)
         self._stepped = (float(now), self._q.copy())
@@ -263,8 +275,8 @@ class ArmSim:
 
     # -- joint dynamics (error profiles) --------------------------------------------------------
     def _integrate_dynamics_until(self, now: float) -> None:
-        """As the ideal arm (the command is valid until its timeout, then the arm holds), but the
-        reference is acceleration-limited and the joints lag behind it."""
+        """As the ideal arm (the command is valid until its timeout, then the arm holds its
+        current angles), but the reference is acceleration-limited and the joints lag behind it."""
         t = self._last_step
         if self._target is not None:
             valid_until = self._command_time + self.command_timeout
@@ -273,7 +285,7 @@ class ArmSim:
                 self._advance(t_move - t, self._target)
                 t = t_move
             if now >= valid_until:
-                self._target = None
+                self._hold_current()
         if now > t:
             self._advance(now - t, None)
         self._last_step = now

@@ -2,7 +2,9 @@
 
 Checked against the simulated true arm (ArmSim with the ``baxter`` profile's joint dynamics and
 steady-state error at the pose): commanded its measured angles, the arm sags once more by that
-error; commanded measured + the rest error noted at the phase's start, it stays."""
+error; commanded measured + the rest error noted at the phase's start, it stays, as long as the
+command is kept (the robot drops it after its 0.2 s timeout and holds the measured angles: the
+limb re-sends it, dualgrasp.robot.command_keeper)."""
 import logging
 
 import numpy as np
@@ -14,6 +16,7 @@ from dualgrasp.control.dual_arm import AuxMotionServer, ArmHold, MotionRequest, 
 from dualgrasp.control.plan import Phase
 from dualgrasp.control.settings import ControllerSettings
 from dualgrasp.errors import Aborted
+from dualgrasp.robot.command_keeper import CommandKeeper
 from dualgrasp.robot.kinematics import load_urdf
 from dualgrasp.sim import mock_robot as mr
 from dualgrasp.sim.errors import TrueRobot, load_profile
@@ -26,10 +29,12 @@ DT = 0.01
 
 
 class SimLimb:
-    """The control layer's limb over a simulated true arm (fresh joint states, commands at ``t``)."""
+    """The control layer's limb over a simulated true arm (fresh joint states, commands at ``t``),
+    keeping its last command as dualgrasp.robot.client.Limb does (``keep``)."""
 
-    def __init__(self, arm: mr.ArmSim):
+    def __init__(self, arm: mr.ArmSim, keep: bool = True):
         self.arm, self.side, self.t = arm, arm.side, 0.0
+        self.keeper = CommandKeeper() if keep else None
 
     def joint_positions(self):
         return self.arm.q
@@ -45,18 +50,22 @@ class SimLimb:
 
     def command_positions(self, q):
         assert self.arm.command(self.arm.names, q, mr.POSITION_MODE, self.t)
+        if self.keeper is not None:
+            self.keeper.sent(q, False, self.t)
 
     def run(self, duration: float, command=None):
         """Step the arm for ``duration`` [s] at 100 Hz, re-sending ``command`` each step if given
-        (a trajectory holding its last point)."""
+        (a trajectory holding its last point), else the kept command when it is due."""
         for _ in range(int(round(duration / DT))):
             self.t = round(self.t + DT, 9)
             if command is not None:
                 self.command_positions(command)
+            elif self.keeper is not None and self.keeper.due(self.t) is not None:
+                self.command_positions(self.keeper.command.positions)
             self.arm.step(self.t)
 
 
-def _true_arm(side: str, q_command):
+def _true_arm(side: str, q_command, keep: bool = True):
     """The ``baxter`` profile's true arm (seed 0), resting under ``q_command`` with the sag of
     that pose while gripping the bar; returns (limb, truth)."""
     model = load_urdf()
@@ -65,7 +74,7 @@ def _true_arm(side: str, q_command):
     arm = mr.ArmSim(side, lower, upper, velocity, q0=q_command, speed_ratio=0.3, command_timeout=0.2,
                     dynamics=truth.joint_dynamics())
     arm.set_steady_state_error(truth.steady_state_error(side, q_command, gripping=True))
-    limb = SimLimb(arm)
+    limb = SimLimb(arm, keep)
     arm.step(0.0)
     limb.run(3.0, command=q_command)  # the phase's last point, streamed until the arm rests
     return limb, truth
@@ -82,7 +91,7 @@ def test_a_hold_with_the_rest_error_leaves_the_true_gripper_where_it_stands(side
     assert hold.note(q)
     np.testing.assert_allclose(hold.error, sag)
     hold()
-    limb.run(2.0)  # the hold command times out; the arm stays on it
+    limb.run(2.0)  # the limb keeps the hold command (the robot would drop it after 0.2 s)
     kept = np.linalg.norm(truth.pose(side, limb.joint_positions())[:3, 3] - before)
     assert kept < 0.02e-3  # [m]
 
@@ -91,6 +100,22 @@ def test_a_hold_with_the_rest_error_leaves_the_true_gripper_where_it_stands(side
     limb.run(2.0)
     dropped = np.linalg.norm(truth.pose(side, limb.joint_positions())[:3, 3] - before)
     assert dropped > 0.5e-3  # the gripper sags once more (1.7 mm at these poses)
+
+
+@pytest.mark.parametrize("side, q", [("left", Q0_LEFT), ("right", Q0_RIGHT)])
+def test_a_hold_not_kept_times_out_and_the_true_arm_sags(side, q):
+    """Why the limb keeps its last command: the robot drops a command after 0.2 s and holds the
+    measured angles, so even the right hold sags the arm once the command is not re-sent."""
+    limb, truth = _true_arm(side, q, keep=False)
+    before = truth.pose(side, limb.joint_positions())[:3, 3]
+    hold = ArmHold(limb, BOUND, STILL, LOG)
+    assert hold.note(q)
+    hold()
+    limb.run(0.15)  # within the command timeout: held
+    assert np.linalg.norm(truth.pose(side, limb.joint_positions())[:3, 3] - before) < 0.02e-3
+    limb.run(2.0)   # timed out: the robot holds the measured angles, the joints rest below them
+    dropped = np.linalg.norm(truth.pose(side, limb.joint_positions())[:3, 3] - before)
+    assert dropped > 0.5e-3
 
 
 def test_rest_error_is_taken_only_as_a_sag():

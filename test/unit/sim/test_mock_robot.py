@@ -826,3 +826,36 @@ def test_steps_a_moment_out_of_order_are_no_time_jump():
     q = robot.arms["left"].q.copy()
     robot.step(t + 0.05)
     assert not np.allclose(robot.arms["left"].q, q)
+
+
+def test_a_timed_out_command_holds_the_measured_angles_and_a_loaded_arm_sags_once_more():
+    """The robot on a command timeout holds the current angles (Arm_Control_Modes wiki), not the
+    command: a joint resting its steady-state error below its command rests it below the measured
+    angles, twice off the command."""
+    arm = dyn_arm(tau=0.02, acc=4.0, q0=np.zeros(7))
+    arm.set_command_timeout(0.2)
+    sag = np.full(7, -0.002)
+    arm.set_steady_state_error(sag)
+    arm.step(0.0)
+    target = np.zeros(7)
+    for k in range(100):  # a trajectory's last point, streamed for 1 s at 100 Hz
+        arm.command(arm.names, target, mr.POSITION_MODE, k * 0.01)
+        arm.step(k * 0.01 + 0.01)
+    np.testing.assert_allclose(arm.q, target + sag, atol=1e-6)   # at rest under the command
+    run(arm, 1.0, 1.15)
+    np.testing.assert_allclose(arm.q, target + sag, atol=1e-6)   # the command is still valid
+    run(arm, 1.15, 2.0)
+    assert arm.target is None
+    np.testing.assert_allclose(arm.q, target + 2 * sag, atol=1e-6)  # timed out: held where measured
+
+
+def test_a_stop_holds_the_measured_angles():
+    arm = dyn_arm(tau=0.02, acc=4.0, q0=np.zeros(7))
+    sag = np.full(7, -0.002)
+    arm.set_steady_state_error(sag)
+    arm.step(0.0)
+    arm.command(arm.names, np.zeros(7), mr.POSITION_MODE, 0.0)
+    run(arm, 0.0, 1.0, command=np.zeros(7))
+    arm.hold()
+    run(arm, 1.0, 2.0)
+    np.testing.assert_allclose(arm.q, 2 * sag, atol=1e-6)
