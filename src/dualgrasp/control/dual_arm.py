@@ -238,8 +238,8 @@ class ArmHold:
         try:
             age = max(limb.joint_state_age(), limb.joint_state_measured_age())
             if age > HOLD_MAX_AGE_S:
-                self.log.warning("no hold command on the %s arm: its joint states are %.2f s old (it holds its "
-                                 "last command)", limb.side, age)
+                self.log.warning("no hold command on the %s arm: its joint states are %.2f s old (the robot holds "
+                                 "its last command for its timeout, then its current angles)", limb.side, age)
                 return
             limb.command_positions(np.asarray(limb.joint_positions(), dtype=float) + self.rest.current())
         except Exception as exc:  # noqa: BLE001 (a failed hold must not hide the original failure)

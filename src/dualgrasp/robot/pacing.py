@@ -6,7 +6,8 @@ is starved (a loaded workstation, a garbage collection, a page fault) its arm st
 the other goes on: at the holding speed (grasp.yaml ``plan.holding_cartesian_speed``, 75 mm/s) a
 30 ms stall moves the grippers 2.3 mm against each other, beyond the hold watch's tolerance
 (``controller.hold_distance_tolerance``, 2 mm), and a stalled loop that comes back jumps its arm
-to where the clock says it should be. A real Baxter does the same: it holds the last command it got.
+to where the clock says it should be. A real Baxter does the same: it holds the last command it got
+(for its 0.2 s command timeout; then its current angles).
 
 The rule. While holding, each stream commands the trajectory at its own *progress* ``p`` [s after
 the phase's start stamp] instead of the clock time ``t``, and publishes ``p`` on every command;
