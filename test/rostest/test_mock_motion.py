@@ -57,7 +57,7 @@ class MockMotion(unittest.TestCase):
 
     def test_b_command_timeout_holds_arm(self):
         bare = Limb("left", keep_commands=False)  # a JointCommand publisher alone, as the SDK's limb.py
-        self.left.abort()  # its own kept command (the setUp's move) would be re-sent over bare's
+        self.left.stop_keeping()  # its own kept command (the setUp's move) would be re-sent over bare's
         q0 = self.left.joint_positions()
         target = q0.copy()
         target[0] += 1.0  # 0.67 s away at 1.5 rad/s: the 0.2 s timeout must stop it first
@@ -71,24 +71,38 @@ class MockMotion(unittest.TestCase):
         self.assertAlmostEqual(moved, 0.3, delta=0.03)
         np.testing.assert_allclose(q_mid, q_end, atol=1e-9)
 
-    def test_b2_a_kept_command_outlives_the_timeout_and_an_abort_ends_it(self):
+    def test_b2_a_kept_command_outlives_the_timeout_and_an_abort_ends_only_a_stream(self):
         q0 = self.left.joint_positions()
         target = q0.copy()
         target[0] += 1.0  # 0.67 s away at 1.5 rad/s: the limb re-sends the command on the way
         self.left.command_positions(target)
         rospy.sleep(1.2)
-        q_end = self.left.joint_positions()
-        self.assertAlmostEqual(q_end[0], target[0], delta=1e-6)
+        self.assertAlmostEqual(self.left.joint_positions()[0], target[0], delta=1e-6)
         np.testing.assert_allclose(self.left.kept_command(), target)
-        self.left.command_positions(q0)
-        rospy.sleep(0.3)   # 0.2 s on the way back, 0.3 rad
-        self.left.abort()  # the kept command is forgotten: the robot's timeout stops the arm
+        self.left.abort()  # no stream: a hold (this command) stays kept
+        np.testing.assert_allclose(self.left.kept_command(), target)
+        times = np.array([0.0, 1.0])
+        start = rospy.Time.now() + rospy.Duration(0.1)
+        aborted = []
+
+        def stream():
+            try:
+                self.left.stream_trajectory(times, np.array([target, q0]), start)
+            except Aborted:
+                aborted.append(True)
+
+        thread = threading.Thread(target=stream)
+        thread.start()
+        rospy.sleep(0.5)   # 0.4 s on the way back
+        self.left.abort()  # the stream's last point is forgotten: the robot's timeout stops the arm
+        thread.join(2.0)
+        self.assertEqual(aborted, [True])
         self.assertIsNone(self.left.kept_command())
         rospy.sleep(0.6)
         q_mid = self.left.joint_positions()
         rospy.sleep(0.3)
         np.testing.assert_allclose(self.left.joint_positions(), q_mid, atol=1e-9)
-        self.assertGreater(q_mid[0] - q0[0], 0.15)  # stopped well before q0
+        self.assertGreater(q_mid[0] - q0[0], 0.3)  # stopped well before q0 (0.4-0.6 rad there)
 
     def test_c_streams_start_together_at_the_stamp(self):
         self.right.move_to_positions(NEUTRAL, timeout=10.0)

@@ -35,7 +35,8 @@ API
     ``endpoint_pose()`` (4x4 from ``endpoint_state``), ``joint_state_age()`` (s since the last
     update), ``set_speed_ratio(r)`` (0..1), ``set_command_timeout(s)``,
     ``command_positions(q, raw=False)`` (one JointCommand, kept: re-sent at 20 Hz while nothing
-    else is sent), ``kept_command()``, ``stream_trajectory(times, positions, start_stamp, rate=100, max_gap=None)``
+    else is sent), ``kept_command()``, ``stop_keeping()``,
+    ``stream_trajectory(times, positions, start_stamp, rate=100, max_gap=None)``
     -> (first_command_time, last_command_time), ``abort()``,
     ``wait_until_reached(q, threshold=0.008726646, timeout=15.0, resend=False)``,
     ``move_to_positions(q, threshold, timeout)`` (re-sends the target at 100 Hz until reached).
@@ -168,8 +169,9 @@ class Limb:
     The last command is kept (``keep_commands``, :mod:`dualgrasp.robot.command_keeper`): while
     nothing else is sent it is re-sent at 20 Hz, so the robot holds it instead of dropping it
     after its command timeout and holding the measured angles, which sags a loaded arm. It is
-    forgotten on :meth:`abort`, when the robot is not enabled, and when it is older than 0.75 of
-    the command timeout (the process was stopped: the robot holds its current angles by then).
+    forgotten on :meth:`abort` (a stream's point only), on :meth:`stop_keeping`, when the robot is
+    not enabled, and when it is older than 0.75 of the command timeout (the process was stopped:
+    the robot holds its current angles by then).
 
     Args:
         side: 'left' or 'right'.
@@ -193,6 +195,7 @@ class Limb:
         self._received_at = -np.inf  # clock_s() of the last update
         self._endpoint: Optional[EndpointState] = None
         self._abort = threading.Event()
+        self._kept_from_stream = False  # the kept command is a stream's point (what abort() must not keep)
         self.keep_commands = bool(keep_commands)
         self._keeper = CommandKeeper()
         self._send_lock = threading.Lock()   # one sender at a time: a re-send never follows a fresh command
@@ -331,13 +334,14 @@ class Limb:
             if abortable and self._abort.is_set():
                 return False
             self._publish(q, raw, defer_count)
+            self._kept_from_stream = abortable
             return True
 
     def _publish(self, q: np.ndarray, raw: bool, defer_count: bool) -> None:
         """Send one command (the caller holds the send lock) and note it as the one kept."""
         mode = JointCommand.RAW_POSITION_MODE if raw else JointCommand.POSITION_MODE
         self._cmd_pub.publish(JointCommand(mode=mode, command=q.tolist(), names=list(self._names)))
-        self._keeper.sent(q, raw, rospy.get_time())
+        self._keeper.sent(q, raw, clock_s())
         # a counted stream of the simulated workcell (no-op on the robot)
         lockstep().produced(self._cmd_pub.resolved_name, self._cmd_pub, defer=defer_count)
 
@@ -353,7 +357,7 @@ class Limb:
             return
         active = self._robot_state.inactive_reason() is None
         with self._send_lock:
-            now = rospy.get_time()
+            now = clock_s()
             why = self._keeper.why_forgotten(now, active)
             kept = self._keeper.due(now, active)
             if kept is not None:
@@ -362,6 +366,12 @@ class Limb:
             rospy.logwarn("limb %s: the last command is no longer kept: %s (the robot holds the arm's current "
                           "angles)", self.side, why)
         self._keep_warned = why
+
+    def stop_keeping(self) -> None:
+        """Keep no command from now on (until the next one): the robot drops the last one after
+        its timeout and holds the arm's current angles (e.g. before another program takes the arm)."""
+        with self._send_lock:
+            self._keeper.forget()
 
     def kept_command(self) -> Optional[np.ndarray]:
         """The command being kept (7,) [rad], or None."""
@@ -374,12 +384,16 @@ class Limb:
 
         Only a stream already running (or waiting for its start stamp) is stopped: each call of
         :meth:`stream_trajectory` starts with a cleared flag, so an abort sent before it is lost.
-        The last command is no longer kept: the arm holds it until the robot's command timeout
-        (0.2 s by default), then its current angles, unless a new command (a stop's hold) comes.
+        A stream's last point sent is no longer kept: the arm holds it until the robot's command
+        timeout (0.2 s by default), then its current angles, unless a new command (a stop's hold)
+        comes. Any other command stays kept: a stop's hold stays kept when a second stop
+        aborts again (found by the fault campaign: a resumed controller's second abort dropped the
+        first one's hold, and the arm sagged 0.2 s later).
         """
         self._abort.set()
         with self._send_lock:
-            self._keeper.forget()
+            if self._kept_from_stream:
+                self._keeper.forget()
 
     def stream_trajectory(self, times, positions, start_stamp: rospy.Time, rate: float = 100.0,
                           raw: bool = False, max_gap: Optional[float] = None,

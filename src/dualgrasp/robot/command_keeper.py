@@ -21,8 +21,9 @@ The rules (:class:`CommandKeeper`):
   has dropped it by then and holds its current angles, and sending the old command again would
   move the arm (after the process was stopped and resumed, say: the in-flight command);
 - it is forgotten when the robot is not enabled (a disabled arm may have moved: re-enabled it
-  must not jump back) and on :meth:`~CommandKeeper.forget` (an abort: the stop decides what the
-  arm holds, and commands nothing on doubtful joint states).
+  must not jump back) and on :meth:`~CommandKeeper.forget` (the limb's abort of a stream: the
+  stop decides what the arm holds, and commands nothing on doubtful joint states; an abort with a
+  stop's hold kept leaves it kept).
 """
 from __future__ import annotations
 

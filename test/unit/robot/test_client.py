@@ -320,6 +320,30 @@ def test_move_to_positions_never_sends_two_commands_back_to_back(monkeypatch):
     assert all(not (a == b == "command") for a, b in zip(arm.events, arm.events[1:])), arm.events
 
 
+def test_an_abort_forgets_a_streams_point_but_keeps_a_hold(monkeypatch):
+    """A stop's hold must stay kept when a second stop aborts again (the fault campaign: a resumed
+    controller's second abort dropped the first one's hold; the arm sagged 0.2 s later)."""
+    arm = FakeArm()
+    monkeypatch.setattr(rospy, "Publisher", arm.publisher)
+    monkeypatch.setattr(rospy, "Subscriber", arm.subscriber)
+    monkeypatch.setattr(client, "Periodic", lambda *a, **k: object())  # no timer thread here
+    limb = Limb("left")
+    hold = np.full(7, 0.2)
+    limb.command_positions(hold)
+    limb.abort()
+    np.testing.assert_allclose(limb.kept_command(), hold)
+    limb._abort.clear()                                            # as stream_trajectory starts
+    assert limb._command(np.full(7, 0.3), False, abortable=True)  # a stream's point
+    np.testing.assert_allclose(limb.kept_command(), np.full(7, 0.3))
+    limb.abort()
+    assert limb.kept_command() is None
+    assert not limb._command(np.full(7, 0.4), False, abortable=True)  # after abort(): never sent
+    assert arm.events.count("command") == 2
+    limb.command_positions(hold)
+    limb.stop_keeping()
+    assert limb.kept_command() is None
+
+
 class FakeLockstep:
     """The lockstep client of a process on the simulated workcell's clock: records counts and the
     actor's acks into ``arm.events``; each ack's wait moves the fake ROS time one tick on."""
